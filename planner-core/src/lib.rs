@@ -1,0 +1,30 @@
+//! Planning in-hand manipulation for a reconfigurable gripper.
+//!
+//! The modules follow the paper (Sudsang and Ponce, "In-hand manipulation: geometry and
+//! algorithms") and the project's model (`shared/spec/model.md`, summarised in
+//! `ARCHITECTURE.md`):
+//!
+//! * [`mesh`], [`gripper`]: the inputs, loaded and validated.
+//! * [`contact`]: the base frame of a resting face, contact lines and the contact
+//!   sinusoid (§2.1–§2.3).
+//! * [`grasp`]: enumeration of immobilizing configurations, prototypes and shifts (§3.1).
+//! * [`ics`]: the critical jaw separation δ* and the range of orientations (§2.4–§2.5).
+//! * [`dominance`]: the transition graph's edges by 3D dominance, and the brute-force
+//!   reference (§3.2).
+//! * [`graph_file`]: the memory-mapped graph file.
+//! * [`search`]: shortest plans on a mapped graph.
+//! * [`export`]: the JSON/CSV export that outside checks read.
+
+pub mod contact;
+pub mod dominance;
+pub mod export;
+pub mod graph_file;
+pub mod grasp;
+pub mod gripper;
+pub mod ics;
+pub mod mesh;
+pub mod search;
+
+pub use gripper::Gripper;
+pub use mesh::Polyhedron;
+pub use schemas::ConfigRecord;

@@ -1,0 +1,1 @@
+//! Shortest plans on a mapped graph. (To be written.)

@@ -1,0 +1,1 @@
+//! Messages between the gripper bridge and a controller (filled in with the bridge).

@@ -1,0 +1,1 @@
+//! Messages of the planner service (filled in with the server).
