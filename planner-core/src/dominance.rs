@@ -1,1 +1,313 @@
-//! (to be written)
+//! The transition graph's edges (§3.2): a -> b when the object at pose a lies in
+//! V_b(δ'(b)), i.e. every pin of b, at b's extensions and jaw δ'(b), is on the free side of
+//! its face's grown plane.
+//!
+//! For the pin lines of b at orientation θ_a with normals `u_i = Rz(θ_a) ĥ_i`, the test is
+//! `t_a · u_i <= s_i(b)` for i = 1, 2, 3. Within one pair of layers (all a of layer A share
+//! θ_a; all b of layer B share the faces, hence the `u_i`) the points `x(a) = (t_a · u_i)`
+//! and the triangles `y(b) = (s_i(b))` live in one common 3D frame, and the edges are the
+//! pairs with `x(a) <= y(b)` componentwise: 3D dominance.
+//!
+//! The dominance pairs are reported by divide and conquer on the first coordinate
+//! (Preparata–Shamos style): the pairs that straddle the split already satisfy the first
+//! coordinate, and are found by a sweep on the second coordinate with an ordered set on the
+//! third. That costs O(N log² N + K) for N points and triangles and K pairs — output
+//! sensitive, simpler than the O(N log N + K) merge variant, and the log factor is small at
+//! these layer sizes. Layer pairs whose orientation lies outside every range of
+//! orientations of B are skipped before any work.
+//!
+//! [`brute_force_edges`] tests every pair with the same two key functions, so the two
+//! methods give bit-identical edge sets.
+
+use crate::contact::{pin_lines, rot2, PinLine};
+use crate::grasp::Enumeration;
+use crate::ics::{range_half_width, wrap};
+use crate::Gripper;
+use nalgebra::Vector2;
+use rayon::prelude::*;
+use schemas::ConfigRecord;
+use std::collections::BTreeSet;
+
+/// What the edge test needs of one configuration, precomputed.
+#[derive(Clone, Debug)]
+pub struct EdgeSite {
+    /// Its base face.
+    pub base_face: u32,
+    /// Its layer.
+    pub layer: u32,
+    /// Its pose (x, y).
+    pub t: Vector2<f64>,
+    /// cos θ, sin θ of its pose.
+    pub cos_sin: (f64, f64),
+    /// Its three pin lines (at its extensions).
+    pub lines: [PinLine; 3],
+    /// δ'(b) = min(δ*, jaw_max).
+    pub usable: f64,
+}
+
+/// Precompute the edge test's inputs for every configuration.
+pub fn edge_sites(en: &Enumeration, gripper: &Gripper) -> Vec<EdgeSite> {
+    en.configs
+        .iter()
+        .map(|c| {
+            let layer = &en.layers[c.layer as usize];
+            let frame = &en.frames[layer.base_face];
+            let pins = record_pins(c, gripper);
+            let k = c.pins.map(|p| p[2] as f64);
+            EdgeSite {
+                base_face: c.base_face,
+                layer: c.layer,
+                t: Vector2::new(c.x, c.y),
+                cos_sin: (c.theta.cos(), c.theta.sin()),
+                lines: pin_lines(frame, &layer.triple.faces, &pins, &k, gripper),
+                usable: c.jaw_usable(gripper.jaw_max),
+            }
+        })
+        .collect()
+}
+
+/// The normals `u_i` of b's lines at a's orientation.
+fn normals(b: &EdgeSite, a_cos_sin: (f64, f64)) -> [Vector2<f64>; 3] {
+    b.lines.map(|l| rot2(&l.horiz, a_cos_sin.0, a_cos_sin.1))
+}
+
+/// Point keys `x_i = t_a · u_i`.
+fn point_keys(t: &Vector2<f64>, u: &[Vector2<f64>; 3]) -> [f64; 3] {
+    // Adding 0.0 turns -0.0 into +0.0, so the ordered set agrees with `<=`.
+    [t.dot(&u[0]) + 0.0, t.dot(&u[1]) + 0.0, t.dot(&u[2]) + 0.0]
+}
+
+/// Triangle keys `y_i = s_i(b)` at δ'(b).
+fn triangle_keys(b: &EdgeSite, u: &[Vector2<f64>; 3]) -> [f64; 3] {
+    [
+        b.lines[0].rhs(&u[0], b.usable) + 0.0,
+        b.lines[1].rhs(&u[1], b.usable) + 0.0,
+        b.lines[2].rhs(&u[2], b.usable) + 0.0,
+    ]
+}
+
+fn dominated(x: &[f64; 3], y: &[f64; 3]) -> bool {
+    x[0] <= y[0] && x[1] <= y[1] && x[2] <= y[2]
+}
+
+/// Whether a -> b is an edge (the rule of `model.md`, evaluated directly).
+pub fn is_edge(sites: &[EdgeSite], a: usize, b: usize) -> bool {
+    let (sa, sb) = (&sites[a], &sites[b]);
+    if a == b || sa.base_face != sb.base_face {
+        return false;
+    }
+    let u = normals(sb, sa.cos_sin);
+    dominated(&point_keys(&sa.t, &u), &triangle_keys(sb, &u))
+}
+
+/// Every edge by testing every ordered pair of configurations on the same base face: the
+/// reference and the benchmark baseline.
+pub fn brute_force_edges(sites: &[EdgeSite], progress: &(dyn Fn(u64) + Sync)) -> Vec<(u32, u32)> {
+    let mut edges: Vec<(u32, u32)> = (0..sites.len())
+        .into_par_iter()
+        .flat_map_iter(|a| {
+            let mut out = Vec::new();
+            for b in 0..sites.len() {
+                if is_edge(sites, a, b) {
+                    out.push((a as u32, b as u32));
+                }
+            }
+            progress(1);
+            out.into_iter()
+        })
+        .collect();
+    edges.par_sort_unstable();
+    edges
+}
+
+/// Configurations grouped by layer, with what the range prefilter needs.
+struct LayerGroup {
+    base_face: u32,
+    theta: f64,
+    /// Largest half-width of the range of orientations at δ' over the layer.
+    reach: f64,
+    members: Vec<u32>,
+}
+
+/// Every edge by 3D dominance, one pair of layers at a time, layer pairs in parallel.
+/// `progress` is called once per source layer done; the result is sorted.
+pub fn dominance_edges(
+    en: &Enumeration,
+    sites: &[EdgeSite],
+    progress: &(dyn Fn(u64) + Sync),
+) -> Vec<(u32, u32)> {
+    let mut groups: Vec<LayerGroup> = en
+        .layers
+        .iter()
+        .map(|l| LayerGroup {
+            base_face: l.base_face as u32,
+            theta: l.theta,
+            reach: -1.0,
+            members: Vec::new(),
+        })
+        .collect();
+    for (i, (c, s)) in en.configs.iter().zip(sites).enumerate() {
+        let g = &mut groups[c.layer as usize];
+        g.members.push(i as u32);
+        let hw = range_half_width(&en.layers[c.layer as usize], c.jaw, s.usable).unwrap_or(-1.0);
+        g.reach = g.reach.max(hw);
+    }
+    // The prefilter only skips pairs no test could pass; the slack covers the rounding of
+    // acos near the range's ends.
+    const SLACK: f64 = 1e-6;
+    let mut edges: Vec<(u32, u32)> = (0..groups.len())
+        .into_par_iter()
+        .flat_map_iter(|ga| {
+            let la = &groups[ga];
+            let mut out = Vec::new();
+            let mut pts = Vec::new();
+            let mut tris = Vec::new();
+            for lb in groups.iter().filter(|g| g.base_face == la.base_face) {
+                if la.members.is_empty()
+                    || lb.members.is_empty()
+                    || wrap(la.theta - lb.theta).abs() > lb.reach + SLACK
+                {
+                    continue;
+                }
+                let cs = sites[la.members[0] as usize].cos_sin;
+                let u = normals(&sites[lb.members[0] as usize], cs);
+                pts.clear();
+                tris.clear();
+                pts.extend(la.members.iter().map(|&a| point_keys(&sites[a as usize].t, &u)));
+                tris.extend(lb.members.iter().map(|&b| triangle_keys(&sites[b as usize], &u)));
+                dominance_pairs(&pts, &tris, &mut |p, t| {
+                    let (a, b) = (la.members[p], lb.members[t]);
+                    if a != b {
+                        out.push((a, b));
+                    }
+                });
+            }
+            progress(1);
+            out.into_iter()
+        })
+        .collect();
+    edges.par_sort_unstable();
+    edges
+}
+
+#[derive(Clone, Copy)]
+struct Item {
+    key: [f64; 3],
+    /// Index into points (if `is_box` false) or boxes.
+    idx: u32,
+    is_box: bool,
+}
+
+/// Report every pair `(p, b)` with `points[p] <= boxes[b]` componentwise.
+pub fn dominance_pairs(points: &[[f64; 3]], boxes: &[[f64; 3]], emit: &mut dyn FnMut(usize, usize)) {
+    let mut items: Vec<Item> = points
+        .iter()
+        .enumerate()
+        .map(|(i, k)| Item { key: *k, idx: i as u32, is_box: false })
+        .chain(boxes.iter().enumerate().map(|(i, k)| Item { key: *k, idx: i as u32, is_box: true }))
+        .collect();
+    // Points before boxes on equal first keys, so "before" means "<=" in coordinate 0.
+    items.sort_unstable_by(|a, b| a.key[0].total_cmp(&b.key[0]).then(a.is_box.cmp(&b.is_box)));
+    split(&items, emit);
+}
+
+/// Below this many items, direct comparison beats further splitting.
+const LEAF: usize = 24;
+
+fn split(items: &[Item], emit: &mut dyn FnMut(usize, usize)) {
+    if items.len() <= LEAF {
+        for (i, p) in items.iter().enumerate() {
+            if p.is_box {
+                continue;
+            }
+            for b in &items[i + 1..] {
+                if b.is_box && p.key[1] <= b.key[1] && p.key[2] <= b.key[2] {
+                    emit(p.idx as usize, b.idx as usize);
+                }
+            }
+        }
+        return;
+    }
+    let (left, right) = items.split_at(items.len() / 2);
+    split(left, emit);
+    split(right, emit);
+    // Every point on the left precedes every box on the right in coordinate 0.
+    let mut pts: Vec<&Item> = left.iter().filter(|i| !i.is_box).collect();
+    let mut bxs: Vec<&Item> = right.iter().filter(|i| i.is_box).collect();
+    if pts.is_empty() || bxs.is_empty() {
+        return;
+    }
+    pts.sort_unstable_by(|a, b| a.key[1].total_cmp(&b.key[1]));
+    bxs.sort_unstable_by(|a, b| a.key[1].total_cmp(&b.key[1]));
+    let mut active: BTreeSet<(OrdF64, u32)> = BTreeSet::new();
+    let mut next = 0;
+    for b in bxs {
+        while next < pts.len() && pts[next].key[1] <= b.key[1] {
+            active.insert((OrdF64(pts[next].key[2]), pts[next].idx));
+            next += 1;
+        }
+        for &(_, p) in active.range(..=(OrdF64(b.key[2]), u32::MAX)) {
+            emit(p as usize, b.idx as usize);
+        }
+    }
+}
+
+/// An f64 ordered by `total_cmp` (keys are finite and never -0.0).
+#[derive(Clone, Copy, PartialEq)]
+struct OrdF64(f64);
+
+impl Eq for OrdF64 {}
+
+impl PartialOrd for OrdF64 {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for OrdF64 {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}
+
+/// The layer pins of a configuration record's layer (for callers that only have records).
+pub fn record_pins(rec: &ConfigRecord, gripper: &Gripper) -> [Vector2<f64>; 3] {
+    rec.pins.map(|[q, r, _]| {
+        let (x, y) = gripper.pin_xy(q as i64, r as i64);
+        Vector2::new(x, y)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn dominance_pairs_match_all_pairs() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        for round in 0..200 {
+            let n = rng.gen_range(0..120);
+            let m = rng.gen_range(0..120);
+            // Small integer grids force many ties, the case that breaks careless sweeps.
+            let span = if round % 2 == 0 { 4.0 } else { 1000.0 };
+            let mut gen = || -> [f64; 3] {
+                std::array::from_fn(|_| (rng.gen::<f64>() * span).floor())
+            };
+            let pts: Vec<[f64; 3]> = (0..n).map(|_| gen()).collect();
+            let bxs: Vec<[f64; 3]> = (0..m).map(|_| gen()).collect();
+            let mut got = Vec::new();
+            dominance_pairs(&pts, &bxs, &mut |p, b| got.push((p, b)));
+            got.sort_unstable();
+            let mut want = Vec::new();
+            for (p, x) in pts.iter().enumerate() {
+                for (b, y) in bxs.iter().enumerate() {
+                    if dominated(x, y) {
+                        want.push((p, b));
+                    }
+                }
+            }
+            assert_eq!(got, want, "round {round}");
+        }
+    }
+}

@@ -17,12 +17,13 @@
 
 pub mod contact;
 pub mod dominance;
-pub mod export;
+// pub mod export; (enabled once graph_file lands)
 pub mod graph_file;
 pub mod grasp;
 pub mod gripper;
 pub mod ics;
 pub mod mesh;
+pub mod pipeline;
 pub mod search;
 
 pub use gripper::Gripper;

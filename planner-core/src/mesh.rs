@@ -1,6 +1,100 @@
 //! Convex polyhedra read from mesh files (OBJ, STL, OFF), with coplanar faces merged.
+//!
+//! Every loader ends in the same core ([`Polyhedron::from_polygons`]), which turns a
+//! polygon soup into the model's object (`model.md`, "Object"): the polygons are
+//! triangulated, every triangle is oriented away from the vertex centroid, the surface must
+//! be closed (each undirected edge in exactly two triangles) and convex within
+//! τ = 1e-9 × size, and coplanar neighbours are merged into maximal faces whose loops run
+//! counter-clockwise seen from outside. A mesh that fails is refused with a [`MeshError`]
+//! naming the file and the vertex, edge, polygon or line at fault.
+
+use std::collections::{HashMap, HashSet};
+use std::path::Path;
 
 use nalgebra::{Point3, Vector3};
+
+/// τ = `RELATIVE_TOLERANCE` × size (`model.md`, "Tolerances").
+const RELATIVE_TOLERANCE: f64 = 1e-9;
+
+/// Coplanar neighbours merge when their normals agree within this angle (radians).
+const ANGLE_TOLERANCE: f64 = 1e-9;
+
+/// Why a mesh was refused. Every message starts with the file (or source) name and names
+/// the offending line, polygon, vertex or edge, numbered as in the file (1-based for OBJ
+/// and STL facets, 0-based for OFF and [`Polyhedron::from_polygons`]).
+#[derive(thiserror::Error, Debug)]
+pub enum MeshError {
+    /// The file could not be read.
+    #[error("{file}: cannot read the mesh: {source}")]
+    Io {
+        /// The file.
+        file: String,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A line of the file does not follow its format.
+    #[error("{file}:{line}: {what}")]
+    Parse {
+        /// The file.
+        file: String,
+        /// The line (1-based).
+        line: usize,
+        /// What is wrong with it.
+        what: String,
+    },
+    /// The file's extension names no supported format.
+    #[error("{file}: unsupported mesh format `{extension}` (expected .obj, .stl or .off)")]
+    UnsupportedExtension {
+        /// The file.
+        file: String,
+        /// The extension found (empty when there is none).
+        extension: String,
+    },
+    /// The mesh does not bound a solid: coincident vertices, a zero-area or self-repeating
+    /// polygon, too few vertices, an unused vertex, a flat surface.
+    #[error("{file}: degenerate mesh: {what}")]
+    Degenerate {
+        /// The file.
+        file: String,
+        /// What is degenerate, and where.
+        what: String,
+    },
+    /// An undirected edge is not used by exactly two triangles.
+    #[error(
+        "{file}: mesh is not closed: edge {a}-{b} {at} is used by {count} triangle(s) \
+         ({used_by}); a closed surface uses every edge exactly twice"
+    )]
+    NotClosed {
+        /// The file.
+        file: String,
+        /// The edge's first vertex, numbered as in the file.
+        a: usize,
+        /// The edge's second vertex, numbered as in the file.
+        b: usize,
+        /// How many triangles use the edge.
+        count: usize,
+        /// The edge's end points.
+        at: String,
+        /// The polygons whose triangles use it.
+        used_by: String,
+    },
+    /// A vertex lies more than τ outside a face plane (or makes a face a non-convex
+    /// polygon).
+    #[error("{file}: mesh is not convex: vertex {vertex} {what} (tolerance τ = {tolerance:e})")]
+    NotConvex {
+        /// The file.
+        file: String,
+        /// The vertex, numbered as in the file.
+        vertex: usize,
+        /// How far beyond the face plane (or the polygon's chord) it lies.
+        distance: f64,
+        /// τ.
+        tolerance: f64,
+        /// Where the vertex is, and which plane or face it violates.
+        what: String,
+    },
+}
 
 /// A face of a polyhedron: a maximal planar convex polygon of its surface.
 #[derive(Clone, Debug, PartialEq)]
@@ -41,11 +135,1979 @@ impl Polyhedron {
 
     /// τ = 1e-9 × size, the length tolerance of `model.md`.
     pub fn tolerance(&self) -> f64 {
-        1e-9 * self.size
+        RELATIVE_TOLERANCE * self.size
     }
 
     /// The corners of face `f`, in loop order.
     pub fn face_points(&self, f: usize) -> impl Iterator<Item = Point3<f64>> + '_ {
         self.faces[f].loop_.iter().map(|&v| self.vertices[v])
+    }
+
+    /// The area centroid of face `f`'s polygon (not the mean of its corners, which shifts
+    /// towards wherever the corners crowd).
+    pub fn face_centroid(&self, f: usize) -> Point3<f64> {
+        let face = &self.faces[f];
+        let points: Vec<Point3<f64>> = self.face_points(f).collect();
+        let origin = points[0];
+        let mut weighted = Vector3::zeros();
+        let mut area = 0.0;
+        for pair in points[1..].windows(2) {
+            let (b, c) = (pair[0] - origin, pair[1] - origin);
+            let a = b.cross(&c).dot(&face.normal);
+            weighted += a * (b + c) / 3.0;
+            area += a;
+        }
+        if area > 0.0 {
+            origin + weighted / area
+        } else {
+            // Unreachable for a loaded polyhedron (faces have area > τ²); the corner mean
+            // is the only sensible answer left.
+            let sum = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords);
+            Point3::from(sum / points.len() as f64)
+        }
+    }
+
+    /// The largest `dir · v` over the vertices: the support function, e.g. the height of
+    /// the object's top above a plane with normal `dir` through the origin.
+    pub fn max_along(&self, dir: &Vector3<f64>) -> f64 {
+        self.vertices
+            .iter()
+            .map(|v| dir.dot(&v.coords))
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// The bundled example object: the regular tetrahedron of edge 35 mm
+    /// (`assets/tetrahedron.obj`).
+    pub fn bundled() -> Polyhedron {
+        Polyhedron::from_obj_str(
+            include_str!("../../assets/tetrahedron.obj"),
+            "assets/tetrahedron.obj",
+        )
+        .expect("the bundled tetrahedron is a valid convex mesh (checked by the tests)")
+    }
+
+    /// Loads a mesh file, the format chosen by its extension (`.obj`, `.stl` ASCII or
+    /// binary, `.off`; case-insensitive).
+    pub fn load(path: &Path) -> Result<Polyhedron, MeshError> {
+        let file = path.display().to_string();
+        let extension = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase())
+            .unwrap_or_default();
+        if !matches!(extension.as_str(), "obj" | "stl" | "off") {
+            return Err(MeshError::UnsupportedExtension { file, extension });
+        }
+        let bytes = std::fs::read(path).map_err(|source| MeshError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        if extension == "stl" {
+            return Polyhedron::from_stl_bytes(&bytes, &file);
+        }
+        let text = utf8(&bytes, &file)?;
+        if extension == "obj" {
+            Polyhedron::from_obj_str(text, &file)
+        } else {
+            Polyhedron::from_off_str(text, &file)
+        }
+    }
+
+    /// Builds the polyhedron from Wavefront OBJ text: `v` and `f` statements (`f` entries
+    /// `3`, `3/1`, `3/1/2`, `3//2`, negative indices relative to the vertices so far);
+    /// `vn`, `vt`, `vp`, `o`, `g`, `s`, `usemtl`, `mtllib` and comments are ignored, any
+    /// other statement is refused. `source` names the text in error messages.
+    pub fn from_obj_str(text: &str, source: &str) -> Result<Polyhedron, MeshError> {
+        let parse = |line: usize, what: String| MeshError::Parse {
+            file: source.to_string(),
+            line,
+            what,
+        };
+        let mut vertices = Vec::new();
+        let mut polygons = Vec::new();
+        let mut lines = Vec::new();
+        for (k, raw) in text.lines().enumerate() {
+            let line = k + 1;
+            let content = raw.split('#').next().unwrap_or("");
+            let mut tokens = content.split_whitespace();
+            let Some(keyword) = tokens.next() else {
+                continue;
+            };
+            match keyword {
+                "v" => {
+                    let values = numbers(tokens).map_err(|t| {
+                        parse(line, format!("vertex coordinate `{t}` is not a number"))
+                    })?;
+                    // Beyond x y z, OBJ allows a weight or a colour; neither matters here.
+                    if !(3..=7).contains(&values.len()) {
+                        return Err(parse(
+                            line,
+                            format!("a vertex needs 3 coordinates, found {}", values.len()),
+                        ));
+                    }
+                    if !values.iter().all(|c| c.is_finite()) {
+                        return Err(parse(line, "non-finite vertex coordinate".to_string()));
+                    }
+                    vertices.push(Point3::new(values[0], values[1], values[2]));
+                }
+                "f" => {
+                    let mut polygon = Vec::new();
+                    for token in tokens {
+                        let index_text = token.split('/').next().unwrap_or("");
+                        let index: i64 = index_text.parse().map_err(|_| {
+                            parse(line, format!("`{token}` is not a vertex reference"))
+                        })?;
+                        let resolved = if index > 0 {
+                            // Checked against the final vertex count below: OBJ lets a face
+                            // refer to vertices written after it.
+                            (index - 1) as usize
+                        } else if index < 0 {
+                            let back = index.unsigned_abs() as usize;
+                            if back > vertices.len() {
+                                return Err(parse(
+                                    line,
+                                    format!(
+                                        "relative vertex index {index} is out of range: only {} \
+                                         vertices precede it",
+                                        vertices.len()
+                                    ),
+                                ));
+                            }
+                            vertices.len() - back
+                        } else {
+                            return Err(parse(
+                                line,
+                                "vertex index 0 is out of range: OBJ indices start at 1"
+                                    .to_string(),
+                            ));
+                        };
+                        polygon.push(resolved);
+                    }
+                    if polygon.len() < 3 {
+                        return Err(parse(
+                            line,
+                            format!("a face needs at least 3 vertices, found {}", polygon.len()),
+                        ));
+                    }
+                    polygons.push(polygon);
+                    lines.push(line);
+                }
+                "vn" | "vt" | "vp" | "o" | "g" | "s" | "usemtl" | "mtllib" => {}
+                other => return Err(parse(line, format!("unknown OBJ statement `{other}`"))),
+            }
+        }
+        for (polygon, &line) in polygons.iter().zip(&lines) {
+            if let Some(&v) = polygon.iter().find(|&&v| v >= vertices.len()) {
+                return Err(parse(
+                    line,
+                    format!(
+                        "vertex index {} is out of range: the file has {} vertices",
+                        v + 1,
+                        vertices.len()
+                    ),
+                ));
+            }
+        }
+        let labels = Labels {
+            file: source.to_string(),
+            vertex_base: 1,
+            polygon_word: "face",
+            polygon_base: 1,
+            polygon_lines: Some(lines),
+        };
+        build(vertices, polygons, &labels)
+    }
+
+    /// Builds the polyhedron from OFF text (`OFF` header, counts, vertex lines, face lines
+    /// `k i1 .. ik` with 0-based indices; `#` comments). `source` names the text in error
+    /// messages.
+    pub fn from_off_str(text: &str, source: &str) -> Result<Polyhedron, MeshError> {
+        let parse = |line: usize, what: String| MeshError::Parse {
+            file: source.to_string(),
+            line,
+            what,
+        };
+        let last_line = text.lines().count().max(1);
+        let eof = |what: String| parse(last_line, format!("unexpected end of file: {what}"));
+        let mut lines = text.lines().enumerate().filter_map(|(k, raw)| {
+            let content = raw.split('#').next().unwrap_or("").trim();
+            (!content.is_empty()).then_some((k + 1, content))
+        });
+
+        let (line, header) = lines
+            .next()
+            .ok_or_else(|| eof("expected the `OFF` header".to_string()))?;
+        let mut tokens = header.split_whitespace();
+        match tokens.next() {
+            Some("OFF") => {}
+            Some(other) => {
+                return Err(parse(
+                    line,
+                    format!("expected the `OFF` header, found `{other}`"),
+                ))
+            }
+            None => return Err(parse(line, "expected the `OFF` header".to_string())),
+        }
+        let rest: Vec<&str> = tokens.collect();
+        let (count_line, counts) = if rest.is_empty() {
+            let (l, c) = lines
+                .next()
+                .ok_or_else(|| eof("expected the vertex, face and edge counts".to_string()))?;
+            (l, c.split_whitespace().collect())
+        } else {
+            (line, rest)
+        };
+        let counts: Vec<usize> = counts
+            .iter()
+            .map(|t| t.parse::<usize>())
+            .collect::<Result<_, _>>()
+            .ok()
+            .filter(|c: &Vec<usize>| (2..=3).contains(&c.len()))
+            .ok_or_else(|| {
+                parse(
+                    count_line,
+                    format!(
+                        "expected the counts `vertices faces edges`, found `{}`",
+                        counts.join(" ")
+                    ),
+                )
+            })?;
+        let (vertex_count, face_count) = (counts[0], counts[1]);
+
+        let mut vertices = Vec::new();
+        for i in 0..vertex_count {
+            let (l, content) = lines
+                .next()
+                .ok_or_else(|| eof(format!("expected {vertex_count} vertices, found {i}")))?;
+            let values = numbers(content.split_whitespace())
+                .map_err(|t| parse(l, format!("vertex coordinate `{t}` is not a number")))?;
+            if values.len() < 3 {
+                return Err(parse(
+                    l,
+                    format!("a vertex needs 3 coordinates, found {}", values.len()),
+                ));
+            }
+            if !values[..3].iter().all(|c| c.is_finite()) {
+                return Err(parse(l, "non-finite vertex coordinate".to_string()));
+            }
+            vertices.push(Point3::new(values[0], values[1], values[2]));
+        }
+
+        let mut polygons = Vec::new();
+        let mut polygon_lines = Vec::new();
+        for j in 0..face_count {
+            let (l, content) = lines
+                .next()
+                .ok_or_else(|| eof(format!("expected {face_count} faces, found {j}")))?;
+            let tokens: Vec<&str> = content.split_whitespace().collect();
+            let k: usize = tokens[0]
+                .parse()
+                .map_err(|_| parse(l, format!("`{}` is not a vertex count", tokens[0])))?;
+            if k < 3 {
+                return Err(parse(
+                    l,
+                    format!("a face needs at least 3 vertices, found {k}"),
+                ));
+            }
+            if tokens.len() < 1 + k {
+                return Err(parse(
+                    l,
+                    format!("the face lists {} of its {k} vertices", tokens.len() - 1),
+                ));
+            }
+            // Tokens after the k indices are an optional colour.
+            let mut polygon = Vec::with_capacity(k);
+            for t in &tokens[1..=k] {
+                let v: usize = t
+                    .parse()
+                    .map_err(|_| parse(l, format!("`{t}` is not a vertex index")))?;
+                if v >= vertex_count {
+                    return Err(parse(
+                        l,
+                        format!(
+                            "vertex index {v} is out of range: the file has {vertex_count} \
+                             vertices (numbered from 0)"
+                        ),
+                    ));
+                }
+                polygon.push(v);
+            }
+            polygons.push(polygon);
+            polygon_lines.push(l);
+        }
+        if let Some((l, content)) = lines.next() {
+            return Err(parse(
+                l,
+                format!("unexpected `{content}` after the last face"),
+            ));
+        }
+        let labels = Labels {
+            file: source.to_string(),
+            vertex_base: 0,
+            polygon_word: "face",
+            polygon_base: 0,
+            polygon_lines: Some(polygon_lines),
+        };
+        build(vertices, polygons, &labels)
+    }
+
+    /// Builds the polyhedron from STL data, binary or ASCII (told apart by the binary
+    /// layout's exact size, since binary headers may also start with `solid`). STL repeats
+    /// each corner in every facet: corners equal within τ are welded into one vertex,
+    /// numbered from 1 in order of first appearance. `source` names the data in error
+    /// messages.
+    pub fn from_stl_bytes(bytes: &[u8], source: &str) -> Result<Polyhedron, MeshError> {
+        let (facets, facet_lines) = if is_binary_stl(bytes) {
+            (read_binary_stl(bytes, source)?, None)
+        } else if !bytes.trim_ascii_start().starts_with(b"solid") {
+            let what = if bytes.len() >= 84 {
+                let count = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]);
+                format!(
+                    "neither ASCII STL (which starts with `solid`) nor binary STL (the file \
+                     has {} bytes, a binary STL of {count} facets has {})",
+                    bytes.len(),
+                    84 + 50 * u64::from(count)
+                )
+            } else {
+                format!(
+                    "neither ASCII STL (which starts with `solid`) nor binary STL (the file \
+                     has {} bytes, shorter than the 84-byte binary header)",
+                    bytes.len()
+                )
+            };
+            return Err(MeshError::Parse {
+                file: source.to_string(),
+                line: 1,
+                what,
+            });
+        } else {
+            let text = utf8(bytes, source)?;
+            let (facets, lines) = read_ascii_stl(text, source)?;
+            (facets, Some(lines))
+        };
+        let labels = Labels {
+            file: source.to_string(),
+            vertex_base: 1,
+            polygon_word: "facet",
+            polygon_base: 1,
+            polygon_lines: facet_lines,
+        };
+        let corners: Vec<Point3<f64>> = facets.iter().flatten().copied().collect();
+        if corners.is_empty() {
+            return Err(labels.degenerate("the file has no facets".to_string()));
+        }
+        let (lo, hi) = bounding_box(&corners);
+        let tolerance = RELATIVE_TOLERANCE * (hi - lo).norm();
+        if !(tolerance > 0.0 && tolerance.is_finite()) {
+            return Err(labels.degenerate(format!(
+                "the corners span no volume (bounding box {} - {})",
+                fmt_point(&lo),
+                fmt_point(&hi)
+            )));
+        }
+        let mut vertices: Vec<Point3<f64>> = Vec::new();
+        let mut grid = PointGrid::new(lo, tolerance);
+        let mut polygons = Vec::with_capacity(facets.len());
+        for facet in &facets {
+            let mut polygon = Vec::with_capacity(facet.len());
+            for p in facet {
+                let v = match grid.find(&vertices, p, tolerance) {
+                    Some(v) => v,
+                    None => {
+                        vertices.push(*p);
+                        grid.insert(vertices.len() - 1, p);
+                        vertices.len() - 1
+                    }
+                };
+                polygon.push(v);
+            }
+            polygons.push(polygon);
+        }
+        build(vertices, polygons, &labels)
+    }
+
+    /// Builds the polyhedron from vertices and polygons (0-based indices into `vertices`,
+    /// either orientation, any planar convex polygon), checking and merging as described in
+    /// the module documentation. `source` names the data in error messages; vertices and
+    /// polygons are numbered from 0 there.
+    pub fn from_polygons(
+        vertices: Vec<Point3<f64>>,
+        polygons: Vec<Vec<usize>>,
+        source: &str,
+    ) -> Result<Polyhedron, MeshError> {
+        let labels = Labels {
+            file: source.to_string(),
+            vertex_base: 0,
+            polygon_word: "polygon",
+            polygon_base: 0,
+            polygon_lines: None,
+        };
+        build(vertices, polygons, &labels)
+    }
+}
+
+/// How the input names its vertices and polygons, so that messages point into the file.
+struct Labels {
+    file: String,
+    vertex_base: usize,
+    polygon_word: &'static str,
+    polygon_base: usize,
+    polygon_lines: Option<Vec<usize>>,
+}
+
+impl Labels {
+    fn vertex_number(&self, v: usize) -> usize {
+        v + self.vertex_base
+    }
+
+    fn vertex(&self, v: usize, vertices: &[Point3<f64>]) -> String {
+        format!(
+            "vertex {} {}",
+            self.vertex_number(v),
+            fmt_point(&vertices[v])
+        )
+    }
+
+    fn polygon(&self, j: usize) -> String {
+        let name = format!("{} {}", self.polygon_word, j + self.polygon_base);
+        match self.polygon_lines.as_ref().and_then(|lines| lines.get(j)) {
+            Some(line) => format!("{name} (line {line})"),
+            None => name,
+        }
+    }
+
+    fn degenerate(&self, what: String) -> MeshError {
+        MeshError::Degenerate {
+            file: self.file.clone(),
+            what,
+        }
+    }
+}
+
+/// One triangle of the fan-triangulated input, oriented outward.
+struct Triangle {
+    v: [usize; 3],
+    normal: Vector3<f64>,
+    /// Plane offset measured from the vertex centroid, not the origin: an object far from
+    /// the origin would otherwise turn rounding in the normal (1e-16 rad) into offset
+    /// differences beyond τ between coplanar triangles.
+    offset: f64,
+    /// The input polygon it comes from.
+    polygon: usize,
+}
+
+impl Triangle {
+    fn edges(&self) -> [(usize, usize); 3] {
+        let [a, b, c] = self.v;
+        [(a, b), (b, c), (c, a)]
+    }
+
+    fn has_directed(&self, a: usize, b: usize) -> bool {
+        self.edges().contains(&(a, b))
+    }
+
+    fn opposite(&self, a: usize, b: usize) -> usize {
+        self.v
+            .iter()
+            .copied()
+            .find(|&v| v != a && v != b)
+            .unwrap_or(a)
+    }
+
+    /// Signed distance of `p` outside the plane; `centroid` is the offset's origin.
+    fn distance(&self, p: &Point3<f64>, centroid: &Point3<f64>) -> f64 {
+        self.normal.dot(&(p - centroid)) - self.offset
+    }
+}
+
+/// The worst violation of a convexity condition found so far.
+struct Violation {
+    vertex: usize,
+    distance: f64,
+    what: String,
+}
+
+fn keep_worst(worst: &mut Option<Violation>, candidate: Violation) {
+    if worst
+        .as_ref()
+        .is_none_or(|w| candidate.distance > w.distance)
+    {
+        *worst = Some(candidate);
+    }
+}
+
+fn not_convex(labels: &Labels, tolerance: f64, v: Violation) -> MeshError {
+    MeshError::NotConvex {
+        file: labels.file.clone(),
+        vertex: labels.vertex_number(v.vertex),
+        distance: v.distance,
+        tolerance,
+        what: v.what,
+    }
+}
+
+/// The common core of the loaders: checks, triangulates, orients, merges.
+fn build(
+    vertices: Vec<Point3<f64>>,
+    polygons: Vec<Vec<usize>>,
+    labels: &Labels,
+) -> Result<Polyhedron, MeshError> {
+    let n = vertices.len();
+    if let Some(i) = vertices
+        .iter()
+        .position(|p| !p.coords.iter().all(|c| c.is_finite()))
+    {
+        return Err(labels.degenerate(format!(
+            "{} has a non-finite coordinate",
+            labels.vertex(i, &vertices)
+        )));
+    }
+    if n < 4 {
+        return Err(labels.degenerate(format!("only {n} vertices; a solid needs at least 4")));
+    }
+    let (lo, hi) = bounding_box(&vertices);
+    let size = (hi - lo).norm();
+    if !(size > 0.0 && size.is_finite()) {
+        return Err(labels.degenerate(format!(
+            "the vertices span no finite volume (bounding box {} - {})",
+            fmt_point(&lo),
+            fmt_point(&hi)
+        )));
+    }
+    let tolerance = RELATIVE_TOLERANCE * size;
+
+    let mut grid = PointGrid::new(lo, tolerance);
+    for (i, p) in vertices.iter().enumerate() {
+        if let Some(j) = grid.find(&vertices, p, tolerance) {
+            return Err(labels.degenerate(format!(
+                "{} and {} coincide (distance {}, τ = {tolerance:e})",
+                labels.vertex(j, &vertices),
+                labels.vertex(i, &vertices),
+                (vertices[i] - vertices[j]).norm()
+            )));
+        }
+        grid.insert(i, p);
+    }
+
+    let mut used = vec![false; n];
+    for (j, polygon) in polygons.iter().enumerate() {
+        if polygon.len() < 3 {
+            return Err(labels.degenerate(format!(
+                "{} has {} vertices; a polygon needs at least 3",
+                labels.polygon(j),
+                polygon.len()
+            )));
+        }
+        let mut seen = HashSet::with_capacity(polygon.len());
+        for &v in polygon {
+            if v >= n {
+                return Err(labels.degenerate(format!(
+                    "{} refers to vertex {}, but there are only {n} vertices",
+                    labels.polygon(j),
+                    labels.vertex_number(v)
+                )));
+            }
+            if !seen.insert(v) {
+                return Err(labels.degenerate(format!(
+                    "{} uses {} more than once",
+                    labels.polygon(j),
+                    labels.vertex(v, &vertices)
+                )));
+            }
+            used[v] = true;
+        }
+    }
+    if let Some(v) = used.iter().position(|&u| !u) {
+        return Err(labels.degenerate(format!(
+            "{} is not used by any face",
+            labels.vertex(v, &vertices)
+        )));
+    }
+
+    // A convex solid contains the mean of its vertices strictly inside, so it tells every
+    // triangle which side is out, whatever order the file lists its corners in.
+    let centroid =
+        Point3::from(vertices.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n as f64);
+    let mut triangles = Vec::new();
+    for (j, polygon) in polygons.iter().enumerate() {
+        let zero_area = || {
+            labels.degenerate(format!(
+                "{} has zero area (its vertices are collinear within τ = {tolerance:e})",
+                labels.polygon(j)
+            ))
+        };
+        for [a, b, c] in triangulate(polygon, &vertices, tolerance).ok_or_else(zero_area)? {
+            let (pa, pb, pc) = (vertices[a], vertices[b], vertices[c]);
+            let cross = (pb - pa).cross(&(pc - pa));
+            let length = cross.norm();
+            if !length.is_normal() {
+                return Err(zero_area());
+            }
+            let normal = cross / length;
+            let depth = normal.dot(&(centroid - pa));
+            if depth.abs() <= tolerance {
+                return Err(labels.degenerate(format!(
+                    "the plane of {}'s triangle {}-{}-{} passes within τ = {tolerance:e} of \
+                     the vertex centroid {}: the mesh is flat or not convex",
+                    labels.polygon(j),
+                    labels.vertex_number(a),
+                    labels.vertex_number(b),
+                    labels.vertex_number(c),
+                    fmt_point(&centroid)
+                )));
+            }
+            let (v, normal) = if depth > 0.0 {
+                ([a, c, b], -normal)
+            } else {
+                ([a, b, c], normal)
+            };
+            let offset = normal.dot(&((pa.coords + pb.coords + pc.coords) / 3.0 - centroid.coords));
+            triangles.push(Triangle {
+                v,
+                normal,
+                offset,
+                polygon: j,
+            });
+        }
+    }
+
+    // Closed: every undirected edge in exactly two triangles.
+    let mut edge_triangles: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
+    for (t, triangle) in triangles.iter().enumerate() {
+        for (a, b) in triangle.edges() {
+            edge_triangles
+                .entry((a.min(b), a.max(b)))
+                .or_default()
+                .push(t);
+        }
+    }
+    let mut edges: Vec<((usize, usize), Vec<usize>)> = edge_triangles.into_iter().collect();
+    edges.sort_unstable_by_key(|(key, _)| *key);
+    if let Some(((a, b), ts)) = edges.iter().find(|(_, ts)| ts.len() != 2) {
+        let mut users: Vec<usize> = ts.iter().map(|&t| triangles[t].polygon).collect();
+        users.dedup();
+        let used_by = if users.is_empty() {
+            "none".to_string()
+        } else {
+            users
+                .iter()
+                .map(|&j| labels.polygon(j))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        return Err(MeshError::NotClosed {
+            file: labels.file.clone(),
+            a: labels.vertex_number(*a),
+            b: labels.vertex_number(*b),
+            count: ts.len(),
+            at: format!("{}-{}", fmt_point(&vertices[*a]), fmt_point(&vertices[*b])),
+            used_by,
+        });
+    }
+
+    // Oriented by the centroid, the two triangles of an edge of a convex surface traverse
+    // it in opposite directions; when they do not, the centroid lies outside some triangle
+    // and some vertex lies outside its plane: find and report that vertex.
+    if let Some(((a, b), _)) = edges.iter().find(|((a, b), ts)| {
+        triangles[ts[0]].has_directed(*a, *b) == triangles[ts[1]].has_directed(*a, *b)
+    }) {
+        let mut worst = None;
+        for triangle in &triangles {
+            for (v, p) in vertices.iter().enumerate() {
+                let distance = triangle.distance(p, &centroid);
+                if distance > tolerance {
+                    keep_worst(
+                        &mut worst,
+                        Violation {
+                            vertex: v,
+                            distance,
+                            what: format!(
+                                "{} lies {distance} outside the plane of {}",
+                                fmt_point(p),
+                                labels.polygon(triangle.polygon)
+                            ),
+                        },
+                    );
+                }
+            }
+        }
+        return Err(match worst {
+            Some(v) => not_convex(labels, tolerance, v),
+            None => labels.degenerate(format!(
+                "both triangles of edge {}-{} run the same way round it: the surface folds \
+                 onto itself",
+                labels.vertex_number(*a),
+                labels.vertex_number(*b)
+            )),
+        });
+    }
+
+    // Local convexity at every edge; together with a closed, consistently oriented surface
+    // this is what makes it convex, and it names the dent where it is.
+    let mut worst = None;
+    for ((a, b), ts) in &edges {
+        for (t, u) in [(ts[0], ts[1]), (ts[1], ts[0])] {
+            let v = triangles[u].opposite(*a, *b);
+            let distance = triangles[t].distance(&vertices[v], &centroid);
+            if distance > tolerance {
+                keep_worst(
+                    &mut worst,
+                    Violation {
+                        vertex: v,
+                        distance,
+                        what: format!(
+                            "{} lies {distance} outside the plane of {} (across edge {}-{})",
+                            fmt_point(&vertices[v]),
+                            labels.polygon(triangles[t].polygon),
+                            labels.vertex_number(*a),
+                            labels.vertex_number(*b)
+                        ),
+                    },
+                );
+            }
+        }
+    }
+    if let Some(v) = worst {
+        return Err(not_convex(labels, tolerance, v));
+    }
+
+    // Merge coplanar neighbours.
+    let mut sets = DisjointSets::new(triangles.len());
+    for (_, ts) in &edges {
+        let (t, u) = (&triangles[ts[0]], &triangles[ts[1]]);
+        let angle = t
+            .normal
+            .cross(&u.normal)
+            .norm()
+            .atan2(t.normal.dot(&u.normal));
+        if angle <= ANGLE_TOLERANCE && (t.offset - u.offset).abs() <= tolerance {
+            sets.union(ts[0], ts[1]);
+        }
+    }
+    let mut group_of_root: HashMap<usize, usize> = HashMap::new();
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for t in 0..triangles.len() {
+        let root = sets.find(t);
+        let g = *group_of_root.entry(root).or_insert_with(|| {
+            groups.push(Vec::new());
+            groups.len() - 1
+        });
+        groups[g].push(t);
+    }
+
+    let mut faces = Vec::with_capacity(groups.len());
+    for (f, group) in groups.iter().enumerate() {
+        let name = format!(
+            "merged face {f} (from {})",
+            labels.polygon(triangles[group[0]].polygon)
+        );
+        let reference = triangles[group[0]].normal;
+        let mut loop_ = boundary_loop(group, &triangles, labels, &vertices)
+            .map_err(|what| labels.degenerate(format!("{name} {what}")))?;
+
+        // Drop collinear (non-corner) vertices, then insist on a convex polygon.
+        loop {
+            let k = loop_.len();
+            if k < 3 {
+                return Err(labels.degenerate(format!(
+                    "{name} has zero area (its boundary is collinear within τ)"
+                )));
+            }
+            let collinear = (0..k).find(|&i| {
+                let (p, v, q) = (loop_[(i + k - 1) % k], loop_[i], loop_[(i + 1) % k]);
+                turn(&vertices[p], &vertices[v], &vertices[q], &reference).abs() <= tolerance
+            });
+            match collinear {
+                Some(i) => {
+                    loop_.remove(i);
+                }
+                None => break,
+            }
+        }
+        let k = loop_.len();
+        for i in 0..k {
+            let (p, v, q) = (loop_[(i + k - 1) % k], loop_[i], loop_[(i + 1) % k]);
+            let height = turn(&vertices[p], &vertices[v], &vertices[q], &reference);
+            if height < -tolerance {
+                return Err(not_convex(
+                    labels,
+                    tolerance,
+                    Violation {
+                        vertex: v,
+                        distance: -height,
+                        what: format!(
+                            "{} is a reflex corner of {name}: it lies {} inside the chord \
+                             between its neighbours {} and {}",
+                            fmt_point(&vertices[v]),
+                            -height,
+                            labels.vertex_number(p),
+                            labels.vertex_number(q)
+                        ),
+                    },
+                ));
+            }
+        }
+        let start = (0..k).min_by_key(|&i| loop_[i]).unwrap_or(0);
+        loop_.rotate_left(start);
+
+        let newell = newell_normal(loop_.iter().map(|&v| &vertices[v]));
+        let length = newell.norm();
+        if !length.is_normal() || newell.dot(&reference) <= 0.0 {
+            return Err(labels.degenerate(format!(
+                "{name}'s boundary does not turn counter-clockwise about its outward normal"
+            )));
+        }
+        let normal = newell / length;
+        let offset = loop_
+            .iter()
+            .map(|&v| normal.dot(&vertices[v].coords))
+            .sum::<f64>()
+            / k as f64;
+        faces.push(Face {
+            loop_,
+            normal,
+            offset,
+        });
+    }
+
+    // Global convexity against the merged planes, as `model.md` states it.
+    let mut worst = None;
+    for (f, face) in faces.iter().enumerate() {
+        for (v, p) in vertices.iter().enumerate() {
+            let distance = face.normal.dot(&p.coords) - face.offset;
+            if distance > tolerance {
+                keep_worst(
+                    &mut worst,
+                    Violation {
+                        vertex: v,
+                        distance,
+                        what: format!(
+                            "{} lies {distance} outside the plane of merged face {f} (from {})",
+                            fmt_point(p),
+                            labels.polygon(triangles[groups[f][0]].polygon)
+                        ),
+                    },
+                );
+            }
+        }
+    }
+    if let Some(v) = worst {
+        return Err(not_convex(labels, tolerance, v));
+    }
+
+    // The merged faces must tile a sphere: each loop edge shared by exactly two faces and
+    // V - E + F = 2. Anything else (e.g. two separate solids in one file) is refused.
+    let mut loop_edges: HashMap<(usize, usize), usize> = HashMap::new();
+    for face in &faces {
+        let k = face.loop_.len();
+        for i in 0..k {
+            let (a, b) = (face.loop_[i], face.loop_[(i + 1) % k]);
+            *loop_edges.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+    }
+    if let Some((&(a, b), _)) = loop_edges.iter().find(|(_, &count)| count != 2) {
+        return Err(labels.degenerate(format!(
+            "after merging coplanar triangles, edge {}-{} does not join exactly two faces",
+            labels.vertex_number(a),
+            labels.vertex_number(b)
+        )));
+    }
+    let corners: HashSet<usize> = faces.iter().flat_map(|f| f.loop_.iter().copied()).collect();
+    let euler = corners.len() as i64 - loop_edges.len() as i64 + faces.len() as i64;
+    if euler != 2 {
+        return Err(labels.degenerate(format!(
+            "the merged faces do not bound one convex solid (V - E + F = {euler}, not 2)"
+        )));
+    }
+
+    Ok(Polyhedron {
+        vertices,
+        faces,
+        size,
+    })
+}
+
+/// The boundary of a group of coplanar, outward-oriented triangles as one loop, in the
+/// triangles' direction (so counter-clockwise seen from outside).
+fn boundary_loop(
+    group: &[usize],
+    triangles: &[Triangle],
+    labels: &Labels,
+    vertices: &[Point3<f64>],
+) -> Result<Vec<usize>, String> {
+    let directed: HashSet<(usize, usize)> =
+        group.iter().flat_map(|&t| triangles[t].edges()).collect();
+    let mut next: HashMap<usize, usize> = HashMap::new();
+    for &(a, b) in &directed {
+        if !directed.contains(&(b, a)) && next.insert(a, b).is_some() {
+            return Err(format!("touches itself at {}", labels.vertex(a, vertices)));
+        }
+    }
+    let Some(&start) = next.keys().min() else {
+        return Err("has no boundary".to_string());
+    };
+    let mut loop_ = vec![start];
+    let mut current = start;
+    loop {
+        current = match next.get(&current) {
+            Some(&v) => v,
+            None => return Err("has a broken boundary".to_string()),
+        };
+        if current == start {
+            break;
+        }
+        if loop_.len() >= next.len() {
+            return Err("has a broken boundary".to_string());
+        }
+        loop_.push(current);
+    }
+    if loop_.len() != next.len() {
+        return Err("has more than one boundary loop (a hole)".to_string());
+    }
+    Ok(loop_)
+}
+
+/// Signed distance of `v` from the line through `p` and `q`: positive when `p → v → q`
+/// turns counter-clockwise about `normal` (a convex corner of a loop that is
+/// counter-clockwise about `normal`).
+fn turn(p: &Point3<f64>, v: &Point3<f64>, q: &Point3<f64>, normal: &Vector3<f64>) -> f64 {
+    let chord = q - p;
+    let length = chord.norm();
+    if length == 0.0 {
+        return 0.0;
+    }
+    let cross = (v - p).cross(&chord);
+    let distance = cross.norm() / length;
+    if cross.dot(normal) >= 0.0 {
+        distance
+    } else {
+        -distance
+    }
+}
+
+/// Newell's normal of a polygon (twice its vector area), taken about the first point so
+/// that large coordinates do not swamp the sum.
+fn newell_normal<'a>(points: impl Iterator<Item = &'a Point3<f64>>) -> Vector3<f64> {
+    let points: Vec<&Point3<f64>> = points.collect();
+    let Some(origin) = points.first() else {
+        return Vector3::zeros();
+    };
+    let mut normal = Vector3::zeros();
+    for i in 0..points.len() {
+        let a = points[i] - *origin;
+        let b = points[(i + 1) % points.len()] - *origin;
+        normal.x += (a.y - b.y) * (a.z + b.z);
+        normal.y += (a.z - b.z) * (a.x + b.x);
+        normal.z += (a.x - b.x) * (a.y + b.y);
+    }
+    normal
+}
+
+/// Triangulates a planar convex polygon. A plain fan from a fixed vertex would produce
+/// zero-area triangles when the polygon has collinear vertices (a vertex in the middle of
+/// an edge), so ears are clipped at strict corners, preferring corners next to a collinear
+/// vertex; without collinear vertices this is a fan. `None` when the polygon has zero area.
+fn triangulate(
+    polygon: &[usize],
+    vertices: &[Point3<f64>],
+    tolerance: f64,
+) -> Option<Vec<[usize; 3]>> {
+    let normal = newell_normal(polygon.iter().map(|&v| &vertices[v]));
+    let length = normal.norm();
+    if !length.is_normal() {
+        return None;
+    }
+    let normal = normal / length;
+    let mut ring = polygon.to_vec();
+    let mut triangles = Vec::with_capacity(polygon.len() - 2);
+    loop {
+        let k = ring.len();
+        let corner: Vec<bool> = (0..k)
+            .map(|i| {
+                let (p, v, q) = (ring[(i + k - 1) % k], ring[i], ring[(i + 1) % k]);
+                turn(&vertices[p], &vertices[v], &vertices[q], &normal) > tolerance
+            })
+            .collect();
+        if k == 3 {
+            if !corner[1] {
+                return None;
+            }
+            triangles.push([ring[0], ring[1], ring[2]]);
+            return Some(triangles);
+        }
+        let next_to_collinear =
+            |i: usize| corner[i] && (!corner[(i + k - 1) % k] || !corner[(i + 1) % k]);
+        let i = (0..k)
+            .find(|&i| next_to_collinear(i))
+            .or_else(|| (0..k).find(|&i| corner[i]))?;
+        triangles.push([ring[(i + k - 1) % k], ring[i], ring[(i + 1) % k]]);
+        ring.remove(i);
+    }
+}
+
+/// Union-find over triangle indices.
+struct DisjointSets {
+    parent: Vec<usize>,
+}
+
+impl DisjointSets {
+    fn new(n: usize) -> Self {
+        DisjointSets {
+            parent: (0..n).collect(),
+        }
+    }
+
+    fn find(&mut self, mut x: usize) -> usize {
+        while self.parent[x] != x {
+            self.parent[x] = self.parent[self.parent[x]];
+            x = self.parent[x];
+        }
+        x
+    }
+
+    fn union(&mut self, a: usize, b: usize) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra != rb {
+            self.parent[ra.max(rb)] = ra.min(rb);
+        }
+    }
+}
+
+/// A hash grid of cell size τ: any point within τ of a query lies in one of the 27 cells
+/// around it, so welding and the coincidence check stay linear.
+struct PointGrid {
+    origin: Point3<f64>,
+    cell: f64,
+    cells: HashMap<[i64; 3], Vec<usize>>,
+}
+
+impl PointGrid {
+    fn new(origin: Point3<f64>, cell: f64) -> Self {
+        PointGrid {
+            origin,
+            cell,
+            cells: HashMap::new(),
+        }
+    }
+
+    fn key(&self, p: &Point3<f64>) -> [i64; 3] {
+        // Measured from the bounding box corner, so keys stay below size / τ = 1e9.
+        let r = (p - self.origin) / self.cell;
+        [r.x.floor() as i64, r.y.floor() as i64, r.z.floor() as i64]
+    }
+
+    fn insert(&mut self, index: usize, p: &Point3<f64>) {
+        self.cells.entry(self.key(p)).or_default().push(index);
+    }
+
+    /// The first inserted point within `tolerance` of `p`.
+    fn find(&self, points: &[Point3<f64>], p: &Point3<f64>, tolerance: f64) -> Option<usize> {
+        let [x, y, z] = self.key(p);
+        let mut best: Option<usize> = None;
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    let Some(cell) = self.cells.get(&[x + dx, y + dy, z + dz]) else {
+                        continue;
+                    };
+                    for &i in cell {
+                        if (points[i] - p).norm() <= tolerance && best.is_none_or(|b| i < b) {
+                            best = Some(i);
+                        }
+                    }
+                }
+            }
+        }
+        best
+    }
+}
+
+fn bounding_box(points: &[Point3<f64>]) -> (Point3<f64>, Point3<f64>) {
+    let mut lo = Point3::from(Vector3::repeat(f64::INFINITY));
+    let mut hi = Point3::from(Vector3::repeat(f64::NEG_INFINITY));
+    for p in points {
+        lo = lo.inf(p);
+        hi = hi.sup(p);
+    }
+    (lo, hi)
+}
+
+fn fmt_point(p: &Point3<f64>) -> String {
+    format!("({}, {}, {})", p.x, p.y, p.z)
+}
+
+/// Parses every token as a number; the error is the first token that is not one.
+fn numbers<'a>(tokens: impl Iterator<Item = &'a str>) -> Result<Vec<f64>, &'a str> {
+    tokens.map(|t| t.parse::<f64>().map_err(|_| t)).collect()
+}
+
+/// The text of a mesh file, or a parse error at the line where it stops being UTF-8.
+fn utf8<'a>(bytes: &'a [u8], file: &str) -> Result<&'a str, MeshError> {
+    std::str::from_utf8(bytes).map_err(|e| MeshError::Parse {
+        file: file.to_string(),
+        line: 1 + bytes[..e.valid_up_to()]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count(),
+        what: "the file is not text (invalid UTF-8)".to_string(),
+    })
+}
+
+/// A binary STL is an 80-byte header, a facet count and 50 bytes per facet; only the exact
+/// size tells it apart from ASCII.
+fn is_binary_stl(bytes: &[u8]) -> bool {
+    if bytes.len() < 84 {
+        return false;
+    }
+    let count = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
+    count
+        .checked_mul(50)
+        .and_then(|b| b.checked_add(84))
+        .is_some_and(|expected| expected == bytes.len())
+}
+
+fn read_binary_stl(bytes: &[u8], file: &str) -> Result<Vec<Vec<Point3<f64>>>, MeshError> {
+    let f32_at = |chunk: &[u8], o: usize| {
+        f64::from(f32::from_le_bytes([
+            chunk[o],
+            chunk[o + 1],
+            chunk[o + 2],
+            chunk[o + 3],
+        ]))
+    };
+    let mut facets = Vec::new();
+    for (i, chunk) in bytes[84..].chunks_exact(50).enumerate() {
+        // Bytes 0..12 hold the facet normal, which is recomputed from the corners anyway.
+        let facet: Vec<Point3<f64>> = (0..3)
+            .map(|k| {
+                let o = 12 + 12 * k;
+                Point3::new(f32_at(chunk, o), f32_at(chunk, o + 4), f32_at(chunk, o + 8))
+            })
+            .collect();
+        if !facet.iter().all(|p| p.coords.iter().all(|c| c.is_finite())) {
+            return Err(MeshError::Degenerate {
+                file: file.to_string(),
+                what: format!("facet {} has a non-finite coordinate", i + 1),
+            });
+        }
+        facets.push(facet);
+    }
+    Ok(facets)
+}
+
+type Facets = (Vec<Vec<Point3<f64>>>, Vec<usize>);
+
+fn read_ascii_stl(text: &str, file: &str) -> Result<Facets, MeshError> {
+    #[derive(Clone, Copy, PartialEq)]
+    enum State {
+        Outside,
+        Solid,
+        Facet,
+        Loop,
+        EndLoop,
+    }
+    let parse = |line: usize, what: String| MeshError::Parse {
+        file: file.to_string(),
+        line,
+        what,
+    };
+    let mut state = State::Outside;
+    let mut solids = 0;
+    let mut facets = Vec::new();
+    let mut lines = Vec::new();
+    let mut current: Vec<Point3<f64>> = Vec::new();
+    let mut facet_line = 0;
+    let mut last_line = 1;
+    for (k, raw) in text.lines().enumerate() {
+        let line = k + 1;
+        last_line = line;
+        let mut tokens = raw.split_whitespace();
+        let Some(keyword) = tokens.next() else {
+            continue;
+        };
+        let keyword = keyword.to_ascii_lowercase();
+        match (state, keyword.as_str()) {
+            (State::Outside, "solid") => state = State::Solid,
+            (State::Solid, "endsolid") => {
+                solids += 1;
+                state = State::Outside;
+            }
+            (State::Solid, "facet") => {
+                current.clear();
+                facet_line = line;
+                state = State::Facet;
+            }
+            (State::Facet, "outer") => {
+                if !tokens
+                    .next()
+                    .is_some_and(|t| t.eq_ignore_ascii_case("loop"))
+                {
+                    return Err(parse(line, "expected `outer loop`".to_string()));
+                }
+                state = State::Loop;
+            }
+            (State::Loop, "vertex") => {
+                let values = numbers(tokens)
+                    .map_err(|t| parse(line, format!("vertex coordinate `{t}` is not a number")))?;
+                if values.len() != 3 {
+                    return Err(parse(
+                        line,
+                        format!("a vertex needs 3 coordinates, found {}", values.len()),
+                    ));
+                }
+                if !values.iter().all(|c| c.is_finite()) {
+                    return Err(parse(line, "non-finite vertex coordinate".to_string()));
+                }
+                current.push(Point3::new(values[0], values[1], values[2]));
+            }
+            (State::Loop, "endloop") => {
+                if current.len() < 3 {
+                    return Err(parse(
+                        line,
+                        format!("a facet needs at least 3 vertices, found {}", current.len()),
+                    ));
+                }
+                state = State::EndLoop;
+            }
+            (State::EndLoop, "endfacet") => {
+                facets.push(std::mem::take(&mut current));
+                lines.push(facet_line);
+                state = State::Solid;
+            }
+            (_, other) => {
+                let expected = match state {
+                    State::Outside => "`solid`",
+                    State::Solid => "`facet` or `endsolid`",
+                    State::Facet => "`outer loop`",
+                    State::Loop => "`vertex` or `endloop`",
+                    State::EndLoop => "`endfacet`",
+                };
+                return Err(parse(line, format!("expected {expected}, found `{other}`")));
+            }
+        }
+    }
+    if state != State::Outside || solids == 0 {
+        return Err(parse(
+            last_line,
+            "unexpected end of file: the solid is not closed by `endsolid`".to_string(),
+        ));
+    }
+    Ok((facets, lines))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix3, Quaternion, UnitQuaternion};
+    use proptest::prelude::*;
+    use proptest::test_runner::{Config as ProptestConfig, RngSeed};
+    use rand::rngs::StdRng;
+    use rand::seq::SliceRandom;
+    use rand::{Rng, SeedableRng};
+    use std::path::PathBuf;
+
+    fn data(name: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data")
+            .join(name)
+    }
+
+    fn asset(name: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../assets")
+            .join(name)
+    }
+
+    fn read(path: &Path) -> String {
+        std::fs::read_to_string(path).expect("test data is readable")
+    }
+
+    /// Loads `text` from a file called `name` in a fresh directory, so that messages can
+    /// be checked for the file name.
+    fn load_text(name: &str, text: &str) -> Result<Polyhedron, MeshError> {
+        let dir = tempfile::tempdir().expect("temporary directory");
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).expect("write test mesh");
+        Polyhedron::load(&path)
+    }
+
+    /// Every invariant the loader promises, for any successfully loaded polyhedron.
+    fn check_polyhedron(p: &Polyhedron) {
+        let tol = p.tolerance();
+        let vertices = p.vertices();
+        let center = Point3::from(
+            vertices.iter().fold(Vector3::zeros(), |s, v| s + v.coords) / vertices.len() as f64,
+        );
+        let mut directed = HashSet::new();
+        let mut corners = HashSet::new();
+        for (f, face) in p.faces().iter().enumerate() {
+            assert!(
+                (face.normal.norm() - 1.0).abs() < 1e-12,
+                "face {f} normal not unit"
+            );
+            let k = face.loop_.len();
+            assert!(k >= 3, "face {f} has {k} corners");
+            assert_eq!(
+                face.loop_[0],
+                *face.loop_.iter().min().unwrap(),
+                "face {f} start"
+            );
+            for &v in &face.loop_ {
+                let d = face.normal.dot(&vertices[v].coords) - face.offset;
+                assert!(
+                    d.abs() <= 10.0 * tol,
+                    "corner {v} off face {f}'s plane by {d}"
+                );
+            }
+            for (v, q) in vertices.iter().enumerate() {
+                let d = face.normal.dot(&q.coords) - face.offset;
+                assert!(d <= tol, "vertex {v} lies {d} outside face {f}");
+            }
+            // Outward: the interior lies behind the plane.
+            assert!(
+                face.normal.dot(&center.coords) - face.offset < -tol,
+                "face {f} inward"
+            );
+            // Counter-clockwise from outside: the loop's own Newell normal agrees.
+            let newell = newell_normal(face.loop_.iter().map(|&v| &vertices[v])).normalize();
+            assert!(
+                (newell - face.normal).norm() < 1e-9,
+                "face {f} loop not CCW"
+            );
+            for i in 0..k {
+                let (a, b, c) = (
+                    face.loop_[(i + k - 1) % k],
+                    face.loop_[i],
+                    face.loop_[(i + 1) % k],
+                );
+                let h = turn(&vertices[a], &vertices[b], &vertices[c], &face.normal);
+                assert!(h > tol, "face {f} corner {b} not strictly convex ({h})");
+                assert!(directed.insert((b, c)), "directed edge {b}-{c} twice");
+                corners.insert(b);
+            }
+            let c = p.face_centroid(f);
+            assert!((face.normal.dot(&c.coords) - face.offset).abs() <= 10.0 * tol);
+            for i in 0..k {
+                let (a, b) = (vertices[face.loop_[i]], vertices[face.loop_[(i + 1) % k]]);
+                assert!(
+                    turn(&a, &b, &c, &face.normal) > 0.0,
+                    "centroid of {f} outside"
+                );
+            }
+        }
+        for &(a, b) in &directed {
+            assert!(directed.contains(&(b, a)), "edge {a}-{b} has one face");
+        }
+        let (v, e, f) = (corners.len(), directed.len() / 2, p.faces().len());
+        assert_eq!(
+            v as i64 - e as i64 + f as i64,
+            2,
+            "Euler: V={v} E={e} F={f}"
+        );
+        let top = Vector3::new(0.3, -0.2, 0.9);
+        let expected = vertices
+            .iter()
+            .map(|q| top.dot(&q.coords))
+            .fold(f64::MIN, f64::max);
+        assert_eq!(p.max_along(&top), expected);
+    }
+
+    fn corner_counts(p: &Polyhedron) -> Vec<usize> {
+        let mut counts: Vec<usize> = p.faces().iter().map(|f| f.loop_.len()).collect();
+        counts.sort_unstable();
+        counts
+    }
+
+    #[test]
+    fn tetrahedron_has_four_faces() {
+        for p in [
+            Polyhedron::bundled(),
+            Polyhedron::load(&asset("tetrahedron.obj")).unwrap(),
+        ] {
+            check_polyhedron(&p);
+            assert_eq!(corner_counts(&p), vec![3, 3, 3, 3]);
+            assert!(
+                (p.size() - 35.0 * 2f64.sqrt()).abs() < 10.0,
+                "size {}",
+                p.size()
+            );
+        }
+    }
+
+    #[test]
+    fn cube_has_six_square_faces_in_file_order() {
+        let p = Polyhedron::load(&data("cube.obj")).unwrap();
+        check_polyhedron(&p);
+        assert_eq!(corner_counts(&p), vec![4; 6]);
+        let normals: Vec<Vector3<f64>> = p.faces().iter().map(|f| f.normal).collect();
+        let expected = [
+            -Vector3::x(),
+            Vector3::x(),
+            -Vector3::y(),
+            Vector3::y(),
+            -Vector3::z(),
+            Vector3::z(),
+        ];
+        for (n, e) in normals.iter().zip(&expected) {
+            assert!((n - e).norm() < 1e-12, "{n} vs {e}");
+        }
+        assert_eq!(p.faces()[0].loop_, vec![0, 1, 3, 2]);
+        assert!((p.faces()[5].offset - 30.0).abs() < 1e-12);
+        assert!((p.face_centroid(0) - Point3::new(0.0, 15.0, 15.0)).norm() < 1e-12);
+        assert!((p.size() - 30.0 * 3f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn frustum_has_two_squares_and_four_trapezoids() {
+        let p = Polyhedron::load(&data("frustum.obj")).unwrap();
+        check_polyhedron(&p);
+        assert_eq!(corner_counts(&p), vec![4; 6]);
+        let bottom = &p.faces()[0];
+        let top = &p.faces()[1];
+        assert!((bottom.normal + Vector3::z()).norm() < 1e-12);
+        assert_eq!(bottom.loop_, vec![0, 3, 2, 1]);
+        assert!((top.normal - Vector3::z()).norm() < 1e-12);
+        assert_eq!(top.loop_, vec![4, 5, 6, 7]);
+        assert!((top.offset - 20.0).abs() < 1e-12);
+        for face in &p.faces()[2..] {
+            assert!(
+                face.normal.z > 0.0 && face.normal.z < 1.0,
+                "trapezoid slopes up"
+            );
+        }
+    }
+
+    #[test]
+    fn prism_with_quads_and_mixed_references_has_five_faces() {
+        let p = Polyhedron::load(&data("prism.obj")).unwrap();
+        check_polyhedron(&p);
+        assert_eq!(corner_counts(&p), vec![3, 3, 4, 4, 4]);
+    }
+
+    #[test]
+    fn split_face_merges_and_drops_the_centre() {
+        let p = Polyhedron::load(&data("cube-split-face.obj")).unwrap();
+        check_polyhedron(&p);
+        assert_eq!(p.vertices().len(), 9);
+        assert_eq!(corner_counts(&p), vec![4; 6]);
+        assert!(p.faces().iter().all(|f| !f.loop_.contains(&8)));
+        assert_eq!(p.faces()[5].loop_, vec![1, 5, 7, 3]);
+    }
+
+    #[test]
+    fn collinear_vertices_on_an_edge_are_not_corners() {
+        // The cube with a vertex in the middle of its edge x = 30, z = 30 (between vertices
+        // 5 and 7), named by both faces beside it; a plain fan from each pentagon's first
+        // vertex would make a zero-area triangle.
+        let mut vertices: Vec<Point3<f64>> = (0..8)
+            .map(|i| {
+                let c = |bit| if i & bit != 0 { 30.0 } else { 0.0 };
+                Point3::new(c(4), c(2), c(1))
+            })
+            .collect();
+        vertices.push(Point3::new(30.0, 15.0, 30.0));
+        let polygons = vec![
+            vec![0, 1, 3, 2],
+            vec![7, 8, 5, 4, 6],
+            vec![0, 4, 5, 1],
+            vec![2, 3, 7, 6],
+            vec![0, 2, 6, 4],
+            vec![5, 8, 7, 3, 1],
+        ];
+        let p = Polyhedron::from_polygons(vertices, polygons, "edge-midpoint").unwrap();
+        check_polyhedron(&p);
+        assert_eq!(corner_counts(&p), vec![4; 6]);
+    }
+
+    #[test]
+    fn stl_ascii_and_binary_tetrahedra_have_four_faces() {
+        let obj = Polyhedron::bundled();
+        for name in ["tetrahedron.stl", "tetrahedron-binary.stl"] {
+            let p = Polyhedron::load(&data(name)).unwrap();
+            check_polyhedron(&p);
+            assert_eq!(corner_counts(&p), vec![3; 4], "{name}");
+            assert_eq!(p.vertices().len(), 4, "{name}: corners welded");
+            for a in p.vertices() {
+                let nearest = obj
+                    .vertices()
+                    .iter()
+                    .map(|b| (a - b).norm())
+                    .fold(f64::MAX, f64::min);
+                assert!(
+                    nearest < 1e-5,
+                    "{name}: {a} is no corner of the OBJ tetrahedron"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn off_cube_has_six_faces() {
+        let p = Polyhedron::load(&data("cube.off")).unwrap();
+        check_polyhedron(&p);
+        assert_eq!(corner_counts(&p), vec![4; 6]);
+        assert!((p.faces()[0].normal + Vector3::z()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn stl_corners_within_tolerance_are_welded() {
+        let mut text = read(&data("tetrahedron.stl"));
+        // Nudge one copy of vertex (0, 0, 0) by far less than τ.
+        text = text.replacen("vertex 0.0 0.0 0.0", "vertex 1e-12 0.0 0.0", 1);
+        let p = Polyhedron::from_stl_bytes(text.as_bytes(), "nudged.stl").unwrap();
+        assert_eq!(p.vertices().len(), 4);
+        assert_eq!(p.faces().len(), 4);
+    }
+
+    // ---- refusals ----
+
+    #[test]
+    fn open_mesh_is_refused_naming_the_edge() {
+        let text = read(&data("cube.obj")).replace("f 1 2 4\n", "");
+        let err = load_text("open-cube.obj", &text).unwrap_err();
+        let message = err.to_string();
+        assert!(
+            matches!(
+                err,
+                MeshError::NotClosed {
+                    a: 1,
+                    b: 2,
+                    count: 1,
+                    ..
+                }
+            ),
+            "{message}"
+        );
+        assert!(message.contains("open-cube.obj"), "{message}");
+        assert!(message.contains("edge 1-2"), "{message}");
+    }
+
+    #[test]
+    fn open_polygons_name_zero_based_vertices() {
+        let p = Polyhedron::bundled();
+        let polygons = vec![vec![2, 1, 0], vec![0, 1, 3], vec![1, 2, 3]];
+        let err =
+            Polyhedron::from_polygons(p.vertices().to_vec(), polygons, "three-faces").unwrap_err();
+        let message = err.to_string();
+        assert!(
+            matches!(err, MeshError::NotClosed { a: 0, b: 2, .. }),
+            "{message}"
+        );
+        assert!(message.starts_with("three-faces:"), "{message}");
+    }
+
+    #[test]
+    fn dented_cube_is_refused_as_not_convex() {
+        let text = read(&data("cube.obj")).replace("v 30.0 30.0 30.0", "v 20.0 20.0 20.0");
+        let err = load_text("dented-cube.obj", &text).unwrap_err();
+        let message = err.to_string();
+        assert!(matches!(err, MeshError::NotConvex { .. }), "{message}");
+        assert!(message.contains("dented-cube.obj"), "{message}");
+        assert!(message.contains("vertex"), "{message}");
+        assert!(message.contains("outside the plane of face"), "{message}");
+    }
+
+    #[test]
+    fn dimpled_face_is_refused_as_not_convex() {
+        let text =
+            read(&data("cube-split-face.obj")).replace("v 15.0 15.0 30.0", "v 15.0 15.0 29.0");
+        let err = load_text("dimpled.obj", &text).unwrap_err();
+        let message = err.to_string();
+        match &err {
+            MeshError::NotConvex {
+                vertex, distance, ..
+            } => {
+                assert!([2, 4, 6, 8].contains(vertex), "{message}");
+                assert!(*distance > 0.1, "{message}");
+            }
+            _ => panic!("{message}"),
+        }
+        assert!(message.contains("dimpled.obj"), "{message}");
+    }
+
+    #[test]
+    fn coincident_vertices_are_refused() {
+        let text = format!("{}v 1e-12 0 0\n", read(&asset("tetrahedron.obj")));
+        let err = load_text("twins.obj", &text).unwrap_err();
+        let message = err.to_string();
+        assert!(matches!(err, MeshError::Degenerate { .. }), "{message}");
+        assert!(message.contains("twins.obj"), "{message}");
+        assert!(
+            message.contains("vertex 1 ") && message.contains("vertex 5 "),
+            "{message}"
+        );
+        assert!(message.contains("coincide"), "{message}");
+    }
+
+    #[test]
+    fn zero_area_face_is_refused_with_its_line() {
+        let base = read(&asset("tetrahedron.obj"));
+        let line = base.lines().count() + 2;
+        let text = format!("{base}v 17.5 0 0\nf 1 5 2\n");
+        let err = load_text("sliver.obj", &text).unwrap_err();
+        let message = err.to_string();
+        assert!(matches!(err, MeshError::Degenerate { .. }), "{message}");
+        assert!(message.contains("sliver.obj"), "{message}");
+        assert!(
+            message.contains(&format!("face 5 (line {line})")),
+            "{message}"
+        );
+        assert!(message.contains("zero area"), "{message}");
+    }
+
+    #[test]
+    fn repeated_vertex_in_a_polygon_is_refused() {
+        let text = read(&asset("tetrahedron.obj")).replace("f 1 2 4", "f 1 2 4 2");
+        let err = load_text("repeat.obj", &text).unwrap_err();
+        let message = err.to_string();
+        assert!(matches!(err, MeshError::Degenerate { .. }), "{message}");
+        assert!(message.contains("repeat.obj"), "{message}");
+        assert!(
+            message.contains("face 2") && message.contains("vertex 2 "),
+            "{message}"
+        );
+    }
+
+    #[test]
+    fn unused_vertex_is_refused() {
+        let text = format!("{}v 100 100 100\n", read(&asset("tetrahedron.obj")));
+        let err = load_text("stray.obj", &text).unwrap_err();
+        let message = err.to_string();
+        assert!(matches!(err, MeshError::Degenerate { .. }), "{message}");
+        assert!(
+            message.contains("stray.obj") && message.contains("vertex 5 "),
+            "{message}"
+        );
+    }
+
+    #[test]
+    fn too_few_vertices_and_flat_meshes_are_refused() {
+        let triangle = vec![
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(1.0, 0.0, 0.0),
+            Point3::new(0.0, 1.0, 0.0),
+        ];
+        let err = Polyhedron::from_polygons(triangle, vec![vec![0, 1, 2], vec![0, 2, 1]], "tri")
+            .unwrap_err();
+        assert!(matches!(err, MeshError::Degenerate { .. }), "{err}");
+        assert!(err.to_string().contains("only 3 vertices"), "{err}");
+
+        // A double-sided square: closed, but it bounds no volume.
+        let square = vec![
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(1.0, 0.0, 0.0),
+            Point3::new(1.0, 1.0, 0.0),
+            Point3::new(0.0, 1.0, 0.0),
+        ];
+        let err = Polyhedron::from_polygons(square, vec![vec![0, 1, 2, 3], vec![3, 2, 1, 0]], "sq")
+            .unwrap_err();
+        assert!(matches!(err, MeshError::Degenerate { .. }), "{err}");
+        assert!(err.to_string().contains("centroid"), "{err}");
+    }
+
+    #[test]
+    fn garbage_line_is_refused_with_its_number() {
+        let mut lines: Vec<String> = read(&asset("tetrahedron.obj"))
+            .lines()
+            .map(String::from)
+            .collect();
+        lines[2] = "hello world".to_string();
+        let err = load_text("garbage.obj", &lines.join("\n")).unwrap_err();
+        let message = err.to_string();
+        assert!(matches!(err, MeshError::Parse { line: 3, .. }), "{message}");
+        assert!(message.contains("garbage.obj:3:"), "{message}");
+        assert!(message.contains("hello"), "{message}");
+    }
+
+    #[test]
+    fn bad_coordinates_and_references_are_refused() {
+        let base = read(&asset("tetrahedron.obj"));
+        let cases = [
+            ("v 1 2 x", "`x`"),
+            ("v 1 2", "3 coordinates"),
+            ("f 1 2 0", "index 0"),
+            ("f 1 2 -9", "-9"),
+            ("f 1 2", "at least 3"),
+            ("f 1 a 3", "`a`"),
+        ];
+        for (statement, needle) in cases {
+            let text = format!("{base}{statement}\n");
+            let err = load_text("bad.obj", &text).unwrap_err();
+            let message = err.to_string();
+            let line = base.lines().count() + 1;
+            assert!(
+                matches!(err, MeshError::Parse { line: l, .. } if l == line),
+                "{message}"
+            );
+            assert!(message.contains(needle), "{statement}: {message}");
+        }
+    }
+
+    #[test]
+    fn index_out_of_range_is_refused() {
+        let text = read(&asset("tetrahedron.obj")).replace("f 2 3 4", "f 2 3 9");
+        let line = text.lines().position(|l| l == "f 2 3 9").unwrap() + 1;
+        let err = load_text("range.obj", &text).unwrap_err();
+        let message = err.to_string();
+        assert!(
+            matches!(err, MeshError::Parse { line: l, .. } if l == line),
+            "{message}"
+        );
+        assert!(message.contains(&format!("range.obj:{line}:")), "{message}");
+        assert!(message.contains("index 9"), "{message}");
+
+        let off = read(&data("cube.off")).replace("4 0 3 2 1", "4 0 3 2 8");
+        let err = load_text("range.off", &off).unwrap_err();
+        let message = err.to_string();
+        assert!(matches!(err, MeshError::Parse { .. }), "{message}");
+        assert!(
+            message.contains("range.off") && message.contains("index 8"),
+            "{message}"
+        );
+    }
+
+    #[test]
+    fn unknown_extension_and_missing_file_are_refused() {
+        let err = load_text("cube.ply", &read(&data("cube.obj"))).unwrap_err();
+        let message = err.to_string();
+        assert!(
+            matches!(err, MeshError::UnsupportedExtension { .. }),
+            "{message}"
+        );
+        assert!(
+            message.contains("cube.ply") && message.contains("`ply`"),
+            "{message}"
+        );
+
+        let dir = tempfile::tempdir().unwrap();
+        let missing = dir.path().join("missing.obj");
+        let err = Polyhedron::load(&missing).unwrap_err();
+        assert!(matches!(err, MeshError::Io { .. }), "{err}");
+        assert!(err.to_string().contains("missing.obj"), "{err}");
+    }
+
+    #[test]
+    fn malformed_stl_is_refused() {
+        let binary = std::fs::read(data("tetrahedron-binary.stl")).unwrap();
+        let err = Polyhedron::from_stl_bytes(&binary[..binary.len() - 1], "cut.stl").unwrap_err();
+        // The header starts with "solid", so the cut file is taken for ASCII and fails there.
+        assert!(matches!(err, MeshError::Parse { .. }), "{err}");
+        assert!(err.to_string().starts_with("cut.stl:"), "{err}");
+
+        let mut headless = binary.clone();
+        headless[..5].copy_from_slice(b"HEAD!");
+        let err = Polyhedron::from_stl_bytes(&headless[..200], "short.stl").unwrap_err();
+        assert!(matches!(err, MeshError::Parse { line: 1, .. }), "{err}");
+        assert!(err.to_string().contains("binary STL"), "{err}");
+
+        let text = read(&data("tetrahedron.stl")).replace("endloop", "endlop");
+        let err = Polyhedron::from_stl_bytes(text.as_bytes(), "typo.stl").unwrap_err();
+        assert!(matches!(err, MeshError::Parse { line: 7, .. }), "{err}");
+        assert!(err.to_string().contains("`endlop`"), "{err}");
+
+        let text = read(&data("tetrahedron.stl")).replacen("endfacet", "endfacet\n  facet normal 0 0 1\n    outer loop\n      vertex 0 0 0\n      vertex 35 0 0\n      vertex 35 0 0\n    endloop\n  endfacet", 1);
+        let err = Polyhedron::from_stl_bytes(text.as_bytes(), "weld.stl").unwrap_err();
+        assert!(matches!(err, MeshError::Degenerate { .. }), "{err}");
+        assert!(err.to_string().contains("facet 2 (line 9)"), "{err}");
+    }
+
+    // ---- random convex polytopes ----
+
+    fn proptest_config() -> ProptestConfig {
+        ProptestConfig {
+            cases: 96,
+            rng_seed: RngSeed::Fixed(0x6d65_7368),
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        }
+    }
+
+    /// A convex primitive: vertices, its faces as polygons, and how many faces it has.
+    fn primitive(kind: u32, rng: &mut StdRng) -> (Vec<Point3<f64>>, Vec<Vec<usize>>, usize) {
+        match kind % 4 {
+            0 => {
+                let vertices = (0..8)
+                    .map(|i| {
+                        let c = |bit| if i & bit != 0 { 1.0 } else { 0.0 };
+                        Point3::new(c(4), c(2), c(1))
+                    })
+                    .collect();
+                let polygons = vec![
+                    vec![0, 1, 3, 2],
+                    vec![4, 6, 7, 5],
+                    vec![0, 4, 5, 1],
+                    vec![2, 3, 7, 6],
+                    vec![0, 2, 6, 4],
+                    vec![1, 5, 7, 3],
+                ];
+                (vertices, polygons, 6)
+            }
+            1 => {
+                let n = rng.gen_range(3..=9);
+                let mut vertices = Vec::new();
+                for z in [0.0, 1.0] {
+                    for i in 0..n {
+                        let a = std::f64::consts::TAU * i as f64 / n as f64;
+                        vertices.push(Point3::new(a.cos(), a.sin(), z));
+                    }
+                }
+                let mut polygons = vec![(0..n).collect::<Vec<_>>(), (n..2 * n).collect()];
+                for i in 0..n {
+                    let j = (i + 1) % n;
+                    polygons.push(vec![i, j, n + j, n + i]);
+                }
+                (vertices, polygons, n + 2)
+            }
+            2 => {
+                let mut vertices = Vec::new();
+                for axis in 0..3 {
+                    for s in [1.0, -1.0] {
+                        let mut v = Vector3::zeros();
+                        v[axis] = s;
+                        vertices.push(Point3::from(v));
+                    }
+                }
+                let polygons = hull_triangles(&vertices);
+                (vertices, polygons, 8)
+            }
+            _ => {
+                let phi = (1.0 + 5f64.sqrt()) / 2.0;
+                let mut vertices = Vec::new();
+                for (a, b) in [(1.0, phi), (1.0, -phi), (-1.0, phi), (-1.0, -phi)] {
+                    vertices.push(Point3::new(0.0, a, b));
+                    vertices.push(Point3::new(a, b, 0.0));
+                    vertices.push(Point3::new(b, 0.0, a));
+                }
+                let polygons = hull_triangles(&vertices);
+                (vertices, polygons, 20)
+            }
+        }
+    }
+
+    /// The hull of points in general position (no four coplanar), by brute force.
+    fn hull_triangles(points: &[Point3<f64>]) -> Vec<Vec<usize>> {
+        let n = points.len();
+        let mut triangles = Vec::new();
+        for i in 0..n {
+            for j in i + 1..n {
+                for k in j + 1..n {
+                    let normal = (points[j] - points[i]).cross(&(points[k] - points[i]));
+                    let sides: Vec<f64> = (0..n)
+                        .filter(|&m| m != i && m != j && m != k)
+                        .map(|m| normal.dot(&(points[m] - points[i])))
+                        .collect();
+                    if sides.iter().all(|&s| s < 0.0) || sides.iter().all(|&s| s > 0.0) {
+                        triangles.push(vec![i, j, k]);
+                    }
+                }
+            }
+        }
+        triangles
+    }
+
+    fn random_rotation(rng: &mut StdRng) -> Matrix3<f64> {
+        loop {
+            let q = Quaternion::new(
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+            );
+            if q.norm() > 0.1 {
+                return UnitQuaternion::from_quaternion(q)
+                    .to_rotation_matrix()
+                    .into_inner();
+            }
+        }
+    }
+
+    /// Scrambles a polygon soup the way files differ: an affine map (which keeps convexity
+    /// and the face structure), vertex renumbering, polygon order, orientation, and
+    /// optionally a fan triangulation.
+    fn scramble(
+        rng: &mut StdRng,
+        vertices: Vec<Point3<f64>>,
+        polygons: Vec<Vec<usize>>,
+    ) -> (Vec<Point3<f64>>, Vec<Vec<usize>>) {
+        let scale = Matrix3::from_diagonal(&Vector3::new(
+            10f64.powf(rng.gen_range(-2.0..2.0)),
+            10f64.powf(rng.gen_range(-2.0..2.0)),
+            10f64.powf(rng.gen_range(-2.0..2.0)),
+        ));
+        let map = random_rotation(rng) * scale * random_rotation(rng);
+        let shift = Vector3::new(
+            rng.gen_range(-1e3..1e3),
+            rng.gen_range(-1e3..1e3),
+            rng.gen_range(-1e3..1e3),
+        );
+        let mut order: Vec<usize> = (0..vertices.len()).collect();
+        order.shuffle(rng);
+        let mut moved = vec![Point3::origin(); vertices.len()];
+        for (old, &new) in order.iter().enumerate() {
+            moved[new] = Point3::from(map * vertices[old].coords + shift);
+        }
+        let triangulate = rng.gen_bool(0.5);
+        let mut out = Vec::new();
+        for polygon in polygons {
+            let mut polygon: Vec<usize> = polygon.iter().map(|&v| order[v]).collect();
+            if rng.gen_bool(0.5) {
+                polygon.reverse();
+            }
+            let k = polygon.len();
+            polygon.rotate_left(rng.gen_range(0..k));
+            if triangulate {
+                for i in 1..k - 1 {
+                    out.push(vec![polygon[0], polygon[i], polygon[i + 1]]);
+                }
+            } else {
+                out.push(polygon);
+            }
+        }
+        out.shuffle(rng);
+        (moved, out)
+    }
+
+    proptest! {
+        #![proptest_config(proptest_config())]
+
+        #[test]
+        fn random_primitives_keep_their_faces(seed in any::<u64>(), kind in 0u32..4) {
+            let mut rng = StdRng::seed_from_u64(seed);
+            let (vertices, polygons, faces) = primitive(kind, &mut rng);
+            let (vertices, polygons) = scramble(&mut rng, vertices, polygons);
+            let first = polygons[0].clone();
+            let p = Polyhedron::from_polygons(vertices, polygons, "random").unwrap();
+            check_polyhedron(&p);
+            prop_assert_eq!(p.faces().len(), faces);
+            // Faces are numbered by their first polygon: polygon 0 lies in face 0.
+            let face = &p.faces()[0];
+            for v in first {
+                let d = face.normal.dot(&p.vertices()[v].coords) - face.offset;
+                prop_assert!(d.abs() <= 10.0 * p.tolerance());
+            }
+        }
+
+        #[test]
+        fn random_sphere_hulls_are_simplicial(seed in any::<u64>(), n in 5usize..14) {
+            let mut rng = StdRng::seed_from_u64(seed);
+            let points: Vec<Point3<f64>> = (0..n)
+                .map(|_| loop {
+                    let v = Vector3::new(
+                        rng.gen_range(-1.0..1.0),
+                        rng.gen_range(-1.0..1.0),
+                        rng.gen_range(-1.0..1.0),
+                    );
+                    let r = v.norm();
+                    if r > 0.1 && r <= 1.0 {
+                        break Point3::from(50.0 * v / r);
+                    }
+                })
+                .collect();
+            let triangles = hull_triangles(&points);
+            let (points, triangles) = scramble(&mut rng, points, triangles);
+            let p = Polyhedron::from_polygons(points, triangles, "sphere").unwrap();
+            check_polyhedron(&p);
+            prop_assert_eq!(p.faces().len(), 2 * n - 4);
+            prop_assert!(p.faces().iter().all(|f| f.loop_.len() == 3));
+        }
     }
 }
