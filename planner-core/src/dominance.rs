@@ -175,6 +175,9 @@ pub fn dominance_edges(
                 tris.clear();
                 pts.extend(la.members.iter().map(|&a| point_keys(&sites[a as usize].t, &u)));
                 tris.extend(lb.members.iter().map(|&b| triangle_keys(&sites[b as usize], &u)));
+                if separated(&pts, &tris) {
+                    continue;
+                }
                 dominance_pairs(&pts, &tris, &mut |p, t| {
                     let (a, b) = (la.members[p], lb.members[t]);
                     if a != b {
@@ -188,6 +191,16 @@ pub fn dominance_edges(
         .collect();
     edges.par_sort_unstable();
     edges
+}
+
+/// Whether no point can be dominated by any triangle: some coordinate's smallest point
+/// key exceeds its largest triangle key. Most layer pairs end here in O(n + m).
+fn separated(pts: &[[f64; 3]], tris: &[[f64; 3]]) -> bool {
+    (0..3).any(|i| {
+        let lo = pts.iter().map(|p| p[i]).fold(f64::INFINITY, f64::min);
+        let hi = tris.iter().map(|t| t[i]).fold(f64::NEG_INFINITY, f64::max);
+        lo > hi
+    })
 }
 
 #[derive(Clone, Copy)]
@@ -208,13 +221,17 @@ pub fn dominance_pairs(points: &[[f64; 3]], boxes: &[[f64; 3]], emit: &mut dyn F
         .collect();
     // Points before boxes on equal first keys, so "before" means "<=" in coordinate 0.
     items.sort_unstable_by(|a, b| a.key[0].total_cmp(&b.key[0]).then(a.is_box.cmp(&b.is_box)));
-    split(&items, emit);
+    let mut buf = Vec::with_capacity(items.len());
+    split(&mut items, &mut buf, emit);
 }
 
-/// Below this many items, direct comparison beats further splitting.
-const LEAF: usize = 24;
+/// Below this many items, direct comparison beats further splitting (measured on the
+/// default graph: the comparisons are a few instructions each).
+const LEAF: usize = 96;
 
-fn split(items: &[Item], emit: &mut dyn FnMut(usize, usize)) {
+/// Report the pairs within `items` (sorted by coordinate 0, points first on ties), and
+/// leave `items` sorted by coordinate 1, merge-sort style, so no level sorts again.
+fn split(items: &mut [Item], buf: &mut Vec<Item>, emit: &mut dyn FnMut(usize, usize)) {
     if items.len() <= LEAF {
         for (i, p) in items.iter().enumerate() {
             if p.is_box {
@@ -226,30 +243,42 @@ fn split(items: &[Item], emit: &mut dyn FnMut(usize, usize)) {
                 }
             }
         }
+        items.sort_unstable_by(|a, b| a.key[1].total_cmp(&b.key[1]));
         return;
     }
-    let (left, right) = items.split_at(items.len() / 2);
-    split(left, emit);
-    split(right, emit);
-    // Every point on the left precedes every box on the right in coordinate 0.
-    let mut pts: Vec<&Item> = left.iter().filter(|i| !i.is_box).collect();
-    let mut bxs: Vec<&Item> = right.iter().filter(|i| i.is_box).collect();
-    if pts.is_empty() || bxs.is_empty() {
-        return;
-    }
-    pts.sort_unstable_by(|a, b| a.key[1].total_cmp(&b.key[1]));
-    bxs.sort_unstable_by(|a, b| a.key[1].total_cmp(&b.key[1]));
-    let mut active: BTreeSet<(OrdF64, u32)> = BTreeSet::new();
-    let mut next = 0;
-    for b in bxs {
-        while next < pts.len() && pts[next].key[1] <= b.key[1] {
-            active.insert((OrdF64(pts[next].key[2]), pts[next].idx));
-            next += 1;
-        }
-        for &(_, p) in active.range(..=(OrdF64(b.key[2]), u32::MAX)) {
-            emit(p as usize, b.idx as usize);
+    let mid = items.len() / 2;
+    {
+        let (left, right) = items.split_at_mut(mid);
+        split(left, buf, emit);
+        split(right, buf, emit);
+        // Every point on the left precedes every box on the right in coordinate 0; both
+        // halves are now in coordinate-1 order, so one sweep finds the straddling pairs.
+        let mut active: BTreeSet<(OrdF64, u32)> = BTreeSet::new();
+        let mut pts = left.iter().filter(|i| !i.is_box).peekable();
+        for b in right.iter().filter(|i| i.is_box) {
+            while let Some(p) = pts.next_if(|p| p.key[1] <= b.key[1]) {
+                active.insert((OrdF64(p.key[2]), p.idx));
+            }
+            for &(_, p) in active.range(..=(OrdF64(b.key[2]), u32::MAX)) {
+                emit(p as usize, b.idx as usize);
+            }
         }
     }
+    buf.clear();
+    let (left, right) = items.split_at(mid);
+    let (mut i, mut j) = (0, 0);
+    while i < left.len() && j < right.len() {
+        if left[i].key[1] <= right[j].key[1] {
+            buf.push(left[i]);
+            i += 1;
+        } else {
+            buf.push(right[j]);
+            j += 1;
+        }
+    }
+    buf.extend_from_slice(&left[i..]);
+    buf.extend_from_slice(&right[j..]);
+    items.copy_from_slice(buf);
 }
 
 /// An f64 ordered by `total_cmp` (keys are finite and never -0.0).
