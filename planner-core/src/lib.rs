@@ -17,7 +17,7 @@
 
 pub mod contact;
 pub mod dominance;
-// pub mod export; (enabled once graph_file lands)
+pub mod export;
 pub mod graph_file;
 pub mod grasp;
 pub mod gripper;

@@ -1,0 +1,266 @@
+//! `planner build`, `planner export` and `planner plan`: the offline half of the CLI.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use planner_core::graph_file::{write_graph, Graph, GraphData};
+use planner_core::mesh::Polyhedron;
+use planner_core::pipeline::{build, EdgeMethod, Progress};
+use planner_core::search::{PlanError, Searcher};
+use planner_core::Gripper;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// Edge construction method on the command line.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum Method {
+    /// Output-sensitive 3D dominance per pair of layers (§3.2).
+    Dominance,
+    /// Every ordered pair tested directly (the reference).
+    Brute,
+}
+
+/// Arguments of `planner build`.
+#[derive(Args, Debug)]
+pub struct BuildArgs {
+    /// Object mesh (OBJ, STL or OFF). Default: the bundled 35 mm regular tetrahedron.
+    #[arg(long)]
+    pub object: Option<PathBuf>,
+    /// Gripper description (TOML). Default: the bundled 5x5 gripper.
+    #[arg(long)]
+    pub gripper: Option<PathBuf>,
+    /// How to find the edges.
+    #[arg(long, value_enum, default_value = "dominance")]
+    pub method: Method,
+    /// The graph file to write (atomically: an existing file is replaced only on success).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print the summary as JSON on stdout instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Load the object and gripper named on the command line, or the bundled defaults.
+pub fn load_inputs(object: Option<&Path>, gripper: Option<&Path>) -> Result<(Polyhedron, String, Gripper, String)> {
+    let (poly, osrc) = match object {
+        Some(p) => (Polyhedron::load(p)?, p.display().to_string()),
+        None => (Polyhedron::bundled(), "bundled tetrahedron".to_string()),
+    };
+    let (grip, gsrc) = match gripper {
+        Some(p) => (Gripper::load(p)?, p.display().to_string()),
+        None => (Gripper::bundled(), "bundled 5x5 gripper".to_string()),
+    };
+    Ok((poly, osrc, grip, gsrc))
+}
+
+/// Progress bars that appear only once a stage has run for a second.
+struct Bars {
+    bar: Mutex<Option<(ProgressBar, Instant)>>,
+}
+
+impl Progress for Bars {
+    fn start(&self, stage: &str, total: u64) {
+        let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden());
+        bar.set_style(
+            ProgressStyle::with_template("{msg:>20} [{bar:40}] {pos}/{len} ({eta})")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        bar.set_message(stage.to_string());
+        if let Ok(mut b) = self.bar.lock() {
+            *b = Some((bar, Instant::now()));
+        }
+    }
+
+    fn advance(&self, n: u64) {
+        if let Ok(b) = self.bar.lock() {
+            if let Some((bar, start)) = b.as_ref() {
+                if bar.is_hidden() && start.elapsed() > Duration::from_secs(1) {
+                    bar.set_draw_target(ProgressDrawTarget::stderr());
+                }
+                bar.inc(n);
+            }
+        }
+    }
+
+    fn finish(&self) {
+        if let Ok(mut b) = self.bar.lock() {
+            if let Some((bar, _)) = b.take() {
+                bar.finish_and_clear();
+            }
+        }
+    }
+}
+
+/// `planner build`.
+pub fn run_build(args: &BuildArgs) -> Result<()> {
+    let (poly, osrc, grip, gsrc) = load_inputs(args.object.as_deref(), args.gripper.as_deref())?;
+    let method = match args.method {
+        Method::Dominance => EdgeMethod::Dominance,
+        Method::Brute => EdgeMethod::Brute,
+    };
+    let bars = Bars { bar: Mutex::new(None) };
+    let built = build(&poly, &grip, (&osrc, &gsrc), method, &bars);
+    let start = Instant::now();
+    let data = GraphData { meta: &built.meta, configs: &built.enumeration.configs, edges: &built.edges };
+    let summary = write_graph(&args.out, &data).with_context(|| format!("writing {}", args.out.display()))?;
+    let write_seconds = start.elapsed().as_secs_f64();
+    let s = built.stats();
+    if args.json {
+        let out = json!({
+            "object": osrc, "gripper": gsrc, "method": method.name(),
+            "base_faces": s.base_faces, "face_triples": s.face_triples, "layers": s.layers,
+            "prototypes": s.prototypes, "configurations": s.configurations,
+            "edges": built.edges.len(), "sccs": summary.num_sccs, "largest_scc": summary.largest_scc,
+            "wccs": summary.num_wccs, "bytes": summary.bytes,
+            "seconds": { "prototypes": s.prototype_seconds, "ics": s.ics_seconds, "shifts": s.shift_seconds,
+                         "edges": built.edge_seconds, "write": write_seconds },
+            "out": args.out.display().to_string(),
+        });
+        println!("{out}");
+        return Ok(());
+    }
+    if s.configurations == 0 {
+        println!(
+            "No immobilizing configuration: no three faces of {osrc} can hold it on any base face \
+             with this gripper (for a cube, side faces are vertical). Writing an empty graph."
+        );
+    }
+    let ms = |x: f64| format!("{:>9.1} ms", x * 1e3);
+    println!("object   {osrc}: {} faces, size {:.3}", poly.faces().len(), poly.size());
+    println!("gripper  {gsrc}: {}x{} pins, pitch {}", grip.grid[0], grip.grid[1], grip.pitch);
+    println!("stage                        count      time");
+    println!("base faces              {:>10}", s.base_faces);
+    println!("face triples            {:>10}", s.face_triples);
+    println!("prototypes (positions)  {:>10} {}", s.layers, ms(s.prototype_seconds));
+    println!("prototypes (+extension) {:>10}   (configurations before shifts)", s.prototypes);
+    println!("critical jaw δ*         {:>10} {}", s.prototypes, ms(s.ics_seconds));
+    println!("configurations (shifts) {:>10} {}", s.configurations, ms(s.shift_seconds));
+    println!("edges ({:<9})       {:>10} {}", method.name(), built.edges.len(), ms(built.edge_seconds));
+    println!(
+        "components              {:>10}   strongly connected; largest {} configurations; {} weakly connected",
+        summary.num_sccs, summary.largest_scc, summary.num_wccs
+    );
+    println!("graph file              {:>10} {}   {} bytes -> {}", "", ms(write_seconds), summary.bytes, args.out.display());
+    Ok(())
+}
+
+/// Arguments of `planner export`.
+#[derive(Args, Debug)]
+pub struct ExportArgs {
+    /// The graph file.
+    #[arg(long)]
+    pub graph: PathBuf,
+    /// Directory for configurations.json and edges.csv (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// `planner export`.
+pub fn run_export(args: &ExportArgs) -> Result<()> {
+    let graph = Graph::open(&args.graph)?;
+    planner_core::export::export(&graph, &args.out)?;
+    println!(
+        "wrote {} configurations and {} edges to {}",
+        graph.num_configs(),
+        graph.num_edges(),
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// Arguments of `planner plan`.
+#[derive(Args, Debug)]
+pub struct PlanArgs {
+    /// The graph file.
+    #[arg(long)]
+    pub graph: PathBuf,
+    /// Start configuration id.
+    #[arg(long)]
+    pub from: u32,
+    /// Goal configuration id.
+    #[arg(long)]
+    pub to: u32,
+    /// Refuse plans longer than this many steps.
+    #[arg(long)]
+    pub max_steps: Option<u32>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `planner plan`: exit status 0 with the plan, 1 when there is none (with the reason).
+pub fn run_plan(args: &PlanArgs) -> Result<()> {
+    let graph = Graph::open(&args.graph)?;
+    let mut searcher = Searcher::new(&graph);
+    let start = Instant::now();
+    let result = searcher.plan(args.from, args.to, args.max_steps);
+    let micros = start.elapsed().as_secs_f64() * 1e6;
+    match result {
+        Ok(plan) => {
+            let jaw_max = graph.meta().gripper.jaw_max;
+            let steps: Vec<serde_json::Value> = plan
+                .path
+                .iter()
+                .filter_map(|&id| graph.config(id).map(|c| (id, c)))
+                .map(|(id, c)| {
+                    json!({
+                        "id": id, "base_face": c.base_face, "faces": c.faces, "pins": c.pins,
+                        "jaw": c.jaw, "jaw_usable": c.jaw_usable(jaw_max), "jaw_critical": c.jaw_critical,
+                        "x": c.x, "y": c.y, "theta": c.theta,
+                    })
+                })
+                .collect();
+            if args.json {
+                println!("{}", json!({ "steps": plan.steps(), "path": plan.path, "configurations": steps, "micros": micros }));
+            } else {
+                print_plan_text(&graph, &plan.path);
+            }
+            Ok(())
+        }
+        Err(e) => {
+            if args.json {
+                println!("{}", json!({ "steps": null, "path": null, "error": e.to_string(), "reason": reason(&e) }));
+                std::process::exit(1);
+            }
+            bail!("no plan from {} to {}: {e}", args.from, args.to)
+        }
+    }
+}
+
+/// A short machine-readable reason for a failed plan.
+pub fn reason(e: &PlanError) -> &'static str {
+    use planner_core::search::Unreachable;
+    match e {
+        PlanError::UnknownConfig { .. } => "unknown_config",
+        PlanError::Unreachable(Unreachable::OtherBaseFace) => "other_base_face",
+        PlanError::Unreachable(Unreachable::OtherComponent) => "other_component",
+        PlanError::Unreachable(Unreachable::NotReachable) => "not_reachable",
+        PlanError::StepLimit { .. } => "step_limit",
+    }
+}
+
+/// Print a plan as a table: each step's pins, extensions, δ0, δ'(b) and pose.
+pub fn print_plan_text(graph: &Graph, path: &[u32]) {
+    let jaw_max = graph.meta().gripper.jaw_max;
+    println!("plan: {} steps", path.len().saturating_sub(1));
+    println!(" step     id  base  pins (face:q,r,k)                       δ0       δ'        x        y     θ(deg)");
+    for (step, &id) in path.iter().enumerate() {
+        let Some(c) = graph.config(id) else { continue };
+        let pins: Vec<String> = (0..3)
+            .map(|i| format!("{}:{},{},{}", c.faces[i], c.pins[i][0], c.pins[i][1], c.pins[i][2]))
+            .collect();
+        println!(
+            "{step:>5} {id:>6} {:>5}  {:<38} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.3}",
+            c.base_face,
+            pins.join(" "),
+            c.jaw,
+            c.jaw_usable(jaw_max),
+            c.x,
+            c.y,
+            c.theta.to_degrees()
+        );
+    }
+}
