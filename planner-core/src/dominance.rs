@@ -127,6 +127,8 @@ struct LayerGroup {
     /// Largest half-width of the range of orientations at δ' over the layer.
     reach: f64,
     members: Vec<u32>,
+    /// Each member's half-width of the range of orientations at δ' (-1: empty).
+    half_widths: Vec<f64>,
 }
 
 /// Every edge by 3D dominance, one pair of layers at a time, layer pairs in parallel.
@@ -144,12 +146,14 @@ pub fn dominance_edges(
             theta: l.theta,
             reach: -1.0,
             members: Vec::new(),
+            half_widths: Vec::new(),
         })
         .collect();
     for (i, (c, s)) in en.configs.iter().zip(sites).enumerate() {
         let g = &mut groups[c.layer as usize];
         g.members.push(i as u32);
         let hw = range_half_width(&en.layers[c.layer as usize], c.jaw, s.usable).unwrap_or(-1.0);
+        g.half_widths.push(hw);
         g.reach = g.reach.max(hw);
     }
     // The prefilter only skips pairs no test could pass; the slack covers the rounding of
@@ -160,8 +164,8 @@ pub fn dominance_edges(
         .flat_map_iter(|ga| {
             let la = &groups[ga];
             let mut out = Vec::new();
-            let mut pts = Vec::new();
-            let mut tris = Vec::new();
+            let (mut pts, mut pt_ids) = (Vec::new(), Vec::new());
+            let (mut tris, mut tri_ids) = (Vec::new(), Vec::new());
             for lb in groups.iter().filter(|g| g.base_face == la.base_face) {
                 if la.members.is_empty()
                     || lb.members.is_empty()
@@ -171,15 +175,37 @@ pub fn dominance_edges(
                 }
                 let cs = sites[la.members[0] as usize].cos_sin;
                 let u = normals(&sites[lb.members[0] as usize], cs);
-                pts.clear();
+                // Only triangles non-empty at θ_a can hold a point, and only points below
+                // the largest triangle key in every coordinate can be held.
+                let dtheta = wrap(la.theta - lb.theta).abs();
                 tris.clear();
-                pts.extend(la.members.iter().map(|&a| point_keys(&sites[a as usize].t, &u)));
-                tris.extend(lb.members.iter().map(|&b| triangle_keys(&sites[b as usize], &u)));
-                if separated(&pts, &tris) {
+                tri_ids.clear();
+                for (&b, &hw) in lb.members.iter().zip(&lb.half_widths) {
+                    if dtheta <= hw + SLACK {
+                        tris.push(triangle_keys(&sites[b as usize], &u));
+                        tri_ids.push(b);
+                    }
+                }
+                if tris.is_empty() {
+                    continue;
+                }
+                let hi: [f64; 3] = std::array::from_fn(|i| {
+                    tris.iter().map(|t| t[i]).fold(f64::NEG_INFINITY, f64::max)
+                });
+                pts.clear();
+                pt_ids.clear();
+                for &a in &la.members {
+                    let x = point_keys(&sites[a as usize].t, &u);
+                    if x[0] <= hi[0] && x[1] <= hi[1] && x[2] <= hi[2] {
+                        pts.push(x);
+                        pt_ids.push(a);
+                    }
+                }
+                if pts.is_empty() {
                     continue;
                 }
                 dominance_pairs(&pts, &tris, &mut |p, t| {
-                    let (a, b) = (la.members[p], lb.members[t]);
+                    let (a, b) = (pt_ids[p], tri_ids[t]);
                     if a != b {
                         out.push((a, b));
                     }
@@ -191,16 +217,6 @@ pub fn dominance_edges(
         .collect();
     edges.par_sort_unstable();
     edges
-}
-
-/// Whether no point can be dominated by any triangle: some coordinate's smallest point
-/// key exceeds its largest triangle key. Most layer pairs end here in O(n + m).
-fn separated(pts: &[[f64; 3]], tris: &[[f64; 3]]) -> bool {
-    (0..3).any(|i| {
-        let lo = pts.iter().map(|p| p[i]).fold(f64::INFINITY, f64::min);
-        let hi = tris.iter().map(|t| t[i]).fold(f64::NEG_INFINITY, f64::max);
-        lo > hi
-    })
 }
 
 #[derive(Clone, Copy)]
