@@ -4,7 +4,8 @@
 //! `cargo bench -p planner-core --bench planner` (add a filter such as `edges/8x8`).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use planner_core::dominance::{brute_force_edges, dominance_edges, edge_sites};
+use planner_core::dominance::{dominance_edges, edge_sites, is_edge, EdgeSite};
+use rayon::prelude::*;
 use planner_core::grasp::enumerate;
 use planner_core::{Gripper, Polyhedron};
 use std::time::Duration;
@@ -44,11 +45,36 @@ fn edges(c: &mut Criterion) {
         group.bench_with_input(BenchmarkId::new("dominance", &id), &(), |b, _| {
             b.iter(|| dominance_edges(&en, &sites, &|_| {}))
         });
-        group.bench_with_input(BenchmarkId::new("brute", &id), &(), |b, _| {
-            b.iter(|| brute_force_edges(&sites, &|_| {}))
+        // Brute force is quadratic: time one source row in `stride` against every target
+        // and multiply by `stride` for the whole graph (the rows are spread evenly).
+        let stride = brute_stride(n);
+        group.bench_with_input(BenchmarkId::new(format!("brute-1-in-{stride}"), &id), &(), |b, _| {
+            b.iter(|| brute_rows(&sites, stride))
         });
+        eprintln!(
+            "edges/{id}: {} configurations, {} edges; multiply brute-1-in-{stride} by {stride}",
+            sites.len(),
+            dominance_edges(&en, &sites, &|_| {}).len()
+        );
     }
     group.finish();
+}
+
+fn brute_stride(n: u32) -> usize {
+    match n {
+        0..=5 => 16,
+        6..=8 => 128,
+        _ => 1024,
+    }
+}
+
+/// The brute-force builder's work for every `stride`-th source configuration.
+fn brute_rows(sites: &[EdgeSite], stride: usize) -> usize {
+    (0..sites.len())
+        .into_par_iter()
+        .step_by(stride)
+        .map(|a| (0..sites.len()).filter(|&b| is_edge(sites, a, b)).count())
+        .sum()
 }
 
 criterion_group!(benches, enumeration, edges);

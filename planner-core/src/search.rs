@@ -1,1 +1,737 @@
-//! Shortest plans on a mapped graph. (To be written.)
+//! Shortest plans on a mapped graph.
+//!
+//! A plan is a shortest sequence of configurations in which every consecutive pair is an
+//! edge (`model.md`, "Plan"). [`Searcher::plan`] answers a query in three stages:
+//!
+//! 1. ids are checked ([`PlanError::UnknownConfig`]);
+//! 2. the reachability index decides whether a plan exists at all, in O(1): different
+//!    base faces, then different weakly connected components, then the SCC condensation
+//!    (topological order, then the closure bitset of the component, or its interval
+//!    labels where the file has no bitset; see `docs/graph-format.md`), so that
+//!    unreachable pairs cost no search;
+//! 3. a bidirectional breadth-first search over the forward and reverse CSR, expanding
+//!    the smaller frontier one whole level at a time and confined to the SCCs between the
+//!    two ends in topological order.
+//!
+//! [`plan_bfs_reference`] is the plain one-directional BFS the tests compare against.
+
+use crate::graph_file::Graph;
+use std::collections::VecDeque;
+
+/// Why no plan exists between two configurations.
+#[derive(thiserror::Error, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unreachable {
+    /// The goal rests on another base face: no edge changes the base face.
+    #[error("the goal rests on another base face, and no transition changes the base face")]
+    OtherBaseFace,
+    /// Same base face, but another weakly connected component: no edge, in either
+    /// direction, links the two groups of configurations.
+    #[error("the goal is in another connected component of the transition graph")]
+    OtherComponent,
+    /// Same weakly connected component, but no directed path from start to goal.
+    #[error("no sequence of transitions leads from the start to the goal")]
+    NotReachable,
+}
+
+/// Why [`Searcher::plan`] returned no plan.
+#[derive(thiserror::Error, Debug, Clone, PartialEq, Eq)]
+pub enum PlanError {
+    /// A configuration id is not in the graph.
+    #[error("unknown configuration {id}: the graph has {len} (ids 0..{len})")]
+    UnknownConfig {
+        /// The id asked for.
+        id: u32,
+        /// Number of configurations.
+        len: usize,
+    },
+    /// No plan exists at all.
+    #[error(transparent)]
+    Unreachable(#[from] Unreachable),
+    /// Every plan needs more than `limit` steps.
+    #[error("{}", step_limit_message(*limit, *needed))]
+    StepLimit {
+        /// The limit asked for.
+        limit: u32,
+        /// The shortest plan's number of steps, when the search learned it. The search
+        /// stops at the limit, so it usually only knows "more than `limit`" (`None`).
+        needed: Option<u32>,
+    },
+}
+
+fn step_limit_message(limit: u32, needed: Option<u32>) -> String {
+    match needed {
+        Some(n) => format!("the shortest plan takes {n} steps, more than the limit of {limit}"),
+        None => format!("no plan within {limit} steps (the search stops at the limit)"),
+    }
+}
+
+/// A shortest plan: `path[0]` is the start, `path.last()` the goal, and every
+/// consecutive pair is an edge of the graph.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Plan {
+    /// The configurations visited, start and goal included.
+    pub path: Vec<u32>,
+}
+
+impl Plan {
+    /// Number of steps (edges), one less than the number of configurations.
+    pub fn steps(&self) -> usize {
+        self.path.len().saturating_sub(1)
+    }
+}
+
+/// Per-vertex search state of one direction. `stamp` tells whether the other two fields
+/// belong to the current query, which is what spares an O(n) clear per query.
+#[derive(Clone, Copy, Default)]
+struct Mark {
+    stamp: u32,
+    dist: u32,
+    parent: u32,
+}
+
+/// Plans on one graph, reusing its scratch memory across queries.
+///
+/// The scratch is two arrays of n small records (12 bytes each) plus frontier buffers,
+/// allocated once. Each query takes a new generation number; a mark is valid only if
+/// it carries the current one, so no query clears anything (except once every 2^32 - 1
+/// queries, when the generation wraps around).
+pub struct Searcher<'g> {
+    graph: &'g Graph,
+    generation: u32,
+    fwd: Vec<Mark>,
+    bwd: Vec<Mark>,
+    fwd_frontier: Vec<u32>,
+    bwd_frontier: Vec<u32>,
+    next: Vec<u32>,
+}
+
+impl<'g> Searcher<'g> {
+    /// A searcher for `graph`, with scratch for its size.
+    pub fn new(graph: &'g Graph) -> Searcher<'g> {
+        let n = graph.len();
+        Searcher {
+            graph,
+            generation: 0,
+            fwd: vec![Mark::default(); n],
+            bwd: vec![Mark::default(); n],
+            fwd_frontier: Vec::new(),
+            bwd_frontier: Vec::new(),
+            next: Vec::new(),
+        }
+    }
+
+    /// The graph searched.
+    pub fn graph(&self) -> &'g Graph {
+        self.graph
+    }
+
+    fn next_generation(&mut self) -> u32 {
+        if self.generation == u32::MAX {
+            // Stamps from 2^32 - 1 queries ago would look current again: start afresh.
+            self.fwd.fill(Mark::default());
+            self.bwd.fill(Mark::default());
+            self.generation = 0;
+        }
+        self.generation += 1;
+        self.generation
+    }
+
+    #[cfg(test)]
+    pub(crate) fn set_generation(&mut self, g: u32) {
+        self.generation = g;
+    }
+
+    /// Whether a plan from `from` to `to` can exist, decided by the reachability index
+    /// alone (O(1), no search). `Ok(())` means reachable, or — only for components the
+    /// file stores without closure bitsets — not refuted, in which case the search
+    /// decides.
+    pub fn check_reachable(&self, from: u32, to: u32) -> Result<(), PlanError> {
+        let g = self.graph;
+        let len = g.len();
+        let (Some(cf), Some(ct)) = (g.config(from), g.config(to)) else {
+            let id = if (from as usize) < len { to } else { from };
+            return Err(PlanError::UnknownConfig { id, len });
+        };
+        if from == to {
+            return Ok(());
+        }
+        if cf.base_face != ct.base_face {
+            return Err(Unreachable::OtherBaseFace.into());
+        }
+        let scc = g.scc_ids();
+        let wcc = g.wcc_ids();
+        if wcc[from as usize] != wcc[to as usize] {
+            return Err(Unreachable::OtherComponent.into());
+        }
+        match g.scc_reaches(scc[from as usize], scc[to as usize]) {
+            Some(false) => Err(Unreachable::NotReachable.into()),
+            Some(true) | None => Ok(()),
+        }
+    }
+
+    /// A shortest plan from `from` to `to` with at most `max_steps` steps (no limit when
+    /// `None`). `from == to` gives the 0-step plan.
+    ///
+    /// Unreachable pairs are answered by the index before any search (see
+    /// [`Searcher::check_reachable`]). With a limit, the search stops as soon as its
+    /// two depths add up to `max_steps`, so it never explores further than a plan of
+    /// that length could reach; stopping there answers [`PlanError::StepLimit`]. (For a component without closure bitsets whose pair
+    /// the interval labels cannot refute, StepLimit is also what an unreachable pair
+    /// gets when the limit stops the search first.)
+    pub fn plan(&mut self, from: u32, to: u32, max_steps: Option<u32>) -> Result<Plan, PlanError> {
+        self.check_reachable(from, to)?;
+        if from == to {
+            return Ok(Plan { path: vec![from] });
+        }
+        let limit = max_steps.unwrap_or(u32::MAX);
+        self.bidirectional(from, to, limit)
+    }
+
+    /// Bidirectional BFS, level by level, expanding the side with the smaller frontier.
+    ///
+    /// Meetings are detected when one side discovers a vertex the other has marked.
+    /// Why the result is shortest: before a level is expanded no vertex is marked by both
+    /// sides, and any path of length `<= df + db` has a vertex within `df` of the start
+    /// and `db` of the goal, which both sides would have marked; so every plan is longer
+    /// than `df + db`. A meeting found while one side goes one level deeper is at most
+    /// `df + db + 1` long, hence shortest: so the first meeting ends the search. (Every
+    /// vertex the other side has marked is at most `db` from the goal, and one nearer
+    /// than `db` would give a plan of at most `df + db`, which does not exist.)
+    ///
+    /// The search is confined to SCCs with ids between `scc(from)` and `scc(to)`: SCC ids
+    /// never decrease along an edge, so no vertex outside that range lies on a plan.
+    fn bidirectional(&mut self, from: u32, to: u32, limit: u32) -> Result<Plan, PlanError> {
+        let g = self.graph;
+        let (fo, ft) = (g.fwd_offsets(), g.fwd_targets());
+        let (ro, rt) = (g.rev_offsets(), g.rev_targets());
+        let scc = g.scc_ids();
+        let (lo, hi) = (scc[from as usize], scc[to as usize]);
+        let gen = self.next_generation();
+
+        self.fwd[from as usize] = Mark {
+            stamp: gen,
+            dist: 0,
+            parent: from,
+        };
+        self.bwd[to as usize] = Mark {
+            stamp: gen,
+            dist: 0,
+            parent: to,
+        };
+        self.fwd_frontier.clear();
+        self.fwd_frontier.push(from);
+        self.bwd_frontier.clear();
+        self.bwd_frontier.push(to);
+        let (mut df, mut db) = (0u32, 0u32);
+
+        loop {
+            if self.fwd_frontier.is_empty() || self.bwd_frontier.is_empty() {
+                return Err(Unreachable::NotReachable.into());
+            }
+            if df + db >= limit {
+                return Err(PlanError::StepLimit {
+                    limit,
+                    needed: None,
+                });
+            }
+            let forward = self.fwd_frontier.len() <= self.bwd_frontier.len();
+            self.next.clear();
+            if forward {
+                let d = df + 1;
+                for &u in &self.fwd_frontier {
+                    for &v in &ft[fo[u as usize] as usize..fo[u as usize + 1] as usize] {
+                        let vi = v as usize;
+                        if scc[vi] > hi || self.fwd[vi].stamp == gen {
+                            continue;
+                        }
+                        self.fwd[vi] = Mark {
+                            stamp: gen,
+                            dist: d,
+                            parent: u,
+                        };
+                        let other = self.bwd[vi];
+                        if other.stamp == gen {
+                            return Ok(self.reconstruct(from, to, v, d + other.dist));
+                        }
+                        self.next.push(v);
+                    }
+                }
+                df = d;
+                std::mem::swap(&mut self.fwd_frontier, &mut self.next);
+            } else {
+                let d = db + 1;
+                for &u in &self.bwd_frontier {
+                    for &v in &rt[ro[u as usize] as usize..ro[u as usize + 1] as usize] {
+                        let vi = v as usize;
+                        if scc[vi] < lo || self.bwd[vi].stamp == gen {
+                            continue;
+                        }
+                        self.bwd[vi] = Mark {
+                            stamp: gen,
+                            dist: d,
+                            parent: u,
+                        };
+                        let other = self.fwd[vi];
+                        if other.stamp == gen {
+                            return Ok(self.reconstruct(from, to, v, d + other.dist));
+                        }
+                        self.next.push(v);
+                    }
+                }
+                db = d;
+                std::mem::swap(&mut self.bwd_frontier, &mut self.next);
+            }
+        }
+    }
+
+    /// Joins the forward parents (meet back to `from`) and the backward parents (meet on
+    /// to `to`).
+    fn reconstruct(&self, from: u32, to: u32, meet: u32, steps: u32) -> Plan {
+        let mut path = Vec::with_capacity(steps as usize + 1);
+        let mut v = meet;
+        path.push(v);
+        while v != from {
+            v = self.fwd[v as usize].parent;
+            path.push(v);
+        }
+        path.reverse();
+        let mut v = meet;
+        while v != to {
+            v = self.bwd[v as usize].parent;
+            path.push(v);
+        }
+        debug_assert_eq!(path.len(), steps as usize + 1);
+        Plan { path }
+    }
+
+    /// The configuration resting on `base_face` whose pose is nearest to `(x, y, θ)`:
+    /// the one minimising `d² = (x - x_c)² + (y - y_c)² + (scale · wrap(θ - θ_c))²`,
+    /// `wrap` taking angles to (-π, π]. `scale` is a length (callers pass half the
+    /// object's size) so that an angle error weighs as the arc it moves the object's
+    /// far points through. Ties go to the smallest id; `None` if no configuration rests
+    /// on that face or an input is not finite.
+    ///
+    /// A linear scan over the configurations, memory-bound at one cache line per
+    /// configuration (measured: about 13 µs for 10^4): it runs once per query to snap
+    /// a measured pose onto the graph, next to which an index (a k-d tree per base
+    /// face) would not pay for its build and storage at this project's graph sizes.
+    pub fn nearest(&self, base_face: u32, x: f64, y: f64, theta: f64, scale: f64) -> Option<u32> {
+        if !(x.is_finite() && y.is_finite() && theta.is_finite() && scale.is_finite()) {
+            return None;
+        }
+        let mut best: Option<(f64, u32)> = None;
+        for (id, c) in self.graph.configs().iter().enumerate() {
+            if c.base_face != base_face {
+                continue;
+            }
+            let (dx, dy, da) = (x - c.x, y - c.y, scale * wrap_angle(theta - c.theta));
+            let d2 = dx * dx + dy * dy + da * da;
+            // A NaN (only in a damaged file opened without checksums) would never lose a
+            // comparison and so stick as the answer; skip it instead.
+            if d2.is_nan() {
+                continue;
+            }
+            if best.is_none_or(|(b, _)| d2 < b) {
+                best = Some((d2, id as u32));
+            }
+        }
+        best.map(|(_, id)| id)
+    }
+}
+
+/// An angle taken to (-π, π].
+pub fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    // Differences of two angles in (-π, π] need at most one turn added or removed; the
+    // general remainder (a division) is only for larger inputs. `nearest` calls this
+    // once per configuration.
+    let r = if a > PI {
+        a - TAU
+    } else if a <= -PI {
+        a + TAU
+    } else {
+        a
+    };
+    if r > -PI && r <= PI {
+        return r;
+    }
+    let r = a.rem_euclid(TAU);
+    if r > PI {
+        r - TAU
+    } else {
+        r
+    }
+}
+
+/// A shortest path by plain one-directional BFS over the forward lists: the reference
+/// [`Searcher::plan`] is tested against. `None` if an id is unknown or there is no path;
+/// `from == to` gives `[from]`.
+pub fn plan_bfs_reference(graph: &Graph, from: u32, to: u32) -> Option<Vec<u32>> {
+    let n = graph.len();
+    if from as usize >= n || to as usize >= n {
+        return None;
+    }
+    let mut parent = vec![u32::MAX; n];
+    parent[from as usize] = from;
+    let mut queue = VecDeque::from([from]);
+    while let Some(u) = queue.pop_front() {
+        if u == to {
+            let mut path = vec![to];
+            let mut v = to;
+            while v != from {
+                v = parent[v as usize];
+                path.push(v);
+            }
+            path.reverse();
+            return Some(path);
+        }
+        for &v in graph.successors(u) {
+            if parent[v as usize] == u32::MAX {
+                parent[v as usize] = u;
+                queue.push_back(v);
+            }
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graph_file::test_support::*;
+    use crate::graph_file::{WriteOptions, DEFAULT_CLOSURE_BUDGET};
+    use schemas::ConfigRecord;
+
+    fn graph(configs: &[ConfigRecord], edges: &[(u32, u32)], budget: u64) -> Graph {
+        let bytes = graph_bytes(
+            configs,
+            edges,
+            &WriteOptions {
+                closure_budget_bytes: budget,
+            },
+        );
+        open_bytes(&bytes).expect("valid graph")
+    }
+
+    fn is_edge(g: &Graph, u: u32, v: u32) -> bool {
+        g.successors(u).binary_search(&v).is_ok()
+    }
+
+    /// Every ordered pair against the reference BFS, with and without step limits.
+    fn check_all_pairs(g: &Graph, s: &mut Searcher) {
+        let n = g.len() as u32;
+        let edges: Vec<(u32, u32)> = g.edges().collect();
+        let weak = weak_matrix(n as usize, &edges);
+        for from in 0..n {
+            for to in 0..n {
+                let reference = plan_bfs_reference(g, from, to);
+                let got = s.plan(from, to, None);
+                match (&reference, &got) {
+                    (Some(r), Ok(p)) => {
+                        assert_eq!(p.steps(), r.len() - 1, "{from} -> {to}");
+                        assert_eq!((p.path[0], *p.path.last().expect("non-empty")), (from, to));
+                        assert!(
+                            p.path.windows(2).all(|w| is_edge(g, w[0], w[1])),
+                            "{:?}",
+                            p.path
+                        );
+                        let steps = p.steps() as u32;
+                        assert_eq!(
+                            s.plan(from, to, Some(steps)).map(|p| p.steps()),
+                            Ok(p.steps())
+                        );
+                        if steps > 0 {
+                            assert_eq!(
+                                s.plan(from, to, Some(steps - 1)),
+                                Err(PlanError::StepLimit {
+                                    limit: steps - 1,
+                                    needed: None
+                                }),
+                                "{from} -> {to}"
+                            );
+                        }
+                    }
+                    (None, Err(PlanError::Unreachable(why))) => {
+                        let (cf, ct) = (g.configs()[from as usize], g.configs()[to as usize]);
+                        let expect = if cf.base_face != ct.base_face {
+                            Unreachable::OtherBaseFace
+                        } else if !weak[from as usize][to as usize] {
+                            Unreachable::OtherComponent
+                        } else {
+                            Unreachable::NotReachable
+                        };
+                        assert_eq!(*why, expect, "{from} -> {to}");
+                        // A limit does not turn "unreachable" into "too long".
+                        assert_eq!(
+                            s.plan(from, to, Some(1)),
+                            Err(PlanError::Unreachable(expect))
+                        );
+                        assert_eq!(
+                            s.check_reachable(from, to),
+                            Err(PlanError::Unreachable(expect))
+                        );
+                    }
+                    _ => panic!("{from} -> {to}: reference {reference:?}, searcher {got:?}"),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn plans_match_the_reference_on_random_graphs() {
+        for seed in 0..12u64 {
+            let n = 20 + 15 * (seed as usize % 5);
+            let (configs, edges) = random_graph(
+                seed,
+                n,
+                1 + (seed as u32 % 3),
+                1 + seed as usize % 6,
+                0.15,
+                0.03,
+            );
+            let g = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
+            let mut s = Searcher::new(&g);
+            check_all_pairs(&g, &mut s);
+        }
+    }
+
+    #[test]
+    fn fallback_without_closure_gives_the_same_answers() {
+        for seed in 20..26u64 {
+            let (configs, edges) = random_graph(seed, 60, 2, 5, 0.12, 0.04);
+            for budget in [0, 200] {
+                let g = graph(&configs, &edges, budget);
+                let without = (0..g.num_wccs() as u32)
+                    .filter(|&w| !g.has_closure(w))
+                    .count();
+                assert!(without > 0 && (budget == 0) == (without == g.num_wccs()));
+                let mut s = Searcher::new(&g);
+                let n = g.len() as u32;
+                for from in 0..n {
+                    for to in 0..n {
+                        let reference = plan_bfs_reference(&g, from, to);
+                        match (reference, s.plan(from, to, None)) {
+                            (Some(r), Ok(p)) => {
+                                assert_eq!(p.steps(), r.len() - 1);
+                                assert!(p.path.windows(2).all(|w| is_edge(&g, w[0], w[1])));
+                            }
+                            (None, Err(PlanError::Unreachable(_))) => {}
+                            (r, p) => panic!("{from} -> {to}: reference {r:?}, searcher {p:?}"),
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn sparse_long_paths_and_dense_graphs() {
+        // Long chains with shortcuts: many levels, several meetings per level.
+        let mut rng_configs = random_graph(5, 200, 1, 1, 0.0, 0.0).0;
+        rng_configs.iter_mut().for_each(|c| c.base_face = 0);
+        let mut edges: Vec<(u32, u32)> = (0..199).map(|i| (i, i + 1)).collect();
+        edges.extend((0..190).step_by(7).map(|i| (i, i + 5)));
+        edges.extend((10..200).step_by(13).map(|i| (i, i - 10)));
+        edges.sort_unstable();
+        edges.dedup();
+        let g = graph(&rng_configs, &edges, DEFAULT_CLOSURE_BUDGET);
+        let mut s = Searcher::new(&g);
+        check_all_pairs(&g, &mut s);
+
+        let (configs, edges) = random_graph(77, 50, 1, 1, 0.5, 0.0);
+        let g = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
+        let mut s = Searcher::new(&g);
+        check_all_pairs(&g, &mut s);
+    }
+
+    #[test]
+    fn the_shortest_meeting_wins_over_the_first_one() {
+        // 0 -> 1 -> 2 -> 3 -> 9 (4 steps) and 0 -> 4 -> 5 -> 9 (3 steps); ids make the
+        // long branch discovered first. Plus a bypass whose meeting vertex is found late
+        // in the level.
+        let (mut configs, _) = random_graph(1, 12, 1, 1, 0.0, 0.0);
+        configs.iter_mut().for_each(|c| c.base_face = 0);
+        let mut edges = vec![
+            (0, 1),
+            (1, 2),
+            (2, 3),
+            (3, 9),
+            (0, 4),
+            (4, 5),
+            (5, 9),
+            (0, 6),
+            (6, 7),
+            (7, 8),
+            (8, 10),
+            (10, 9),
+        ];
+        edges.sort_unstable();
+        let g = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
+        let mut s = Searcher::new(&g);
+        let p = s.plan(0, 9, None).expect("reachable");
+        assert_eq!(p.path, vec![0, 4, 5, 9]);
+        assert_eq!(p.steps(), 3);
+        check_all_pairs(&g, &mut s);
+    }
+
+    #[test]
+    fn trivial_and_invalid_queries() {
+        let (configs, edges) = random_graph(3, 30, 2, 3, 0.2, 0.05);
+        let g = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
+        let mut s = Searcher::new(&g);
+        for v in 0..30 {
+            let p = s.plan(v, v, Some(0)).expect("0 steps");
+            assert_eq!((p.path.clone(), p.steps()), (vec![v], 0));
+        }
+        assert_eq!(
+            s.plan(30, 0, None),
+            Err(PlanError::UnknownConfig { id: 30, len: 30 })
+        );
+        assert_eq!(
+            s.plan(0, u32::MAX, None),
+            Err(PlanError::UnknownConfig {
+                id: u32::MAX,
+                len: 30
+            })
+        );
+        assert_eq!(plan_bfs_reference(&g, 0, 30), None);
+        let msg = PlanError::UnknownConfig { id: 30, len: 30 }.to_string();
+        assert!(msg.contains("30"), "{msg}");
+        assert!(PlanError::from(Unreachable::OtherBaseFace)
+            .to_string()
+            .contains("base face"));
+        assert!(PlanError::StepLimit {
+            limit: 4,
+            needed: None
+        }
+        .to_string()
+        .contains('4'));
+        assert!(PlanError::StepLimit {
+            limit: 4,
+            needed: Some(6)
+        }
+        .to_string()
+        .contains('6'));
+        // Reachable pairs with a zero limit.
+        if let Some(&(u, v)) = edges.first() {
+            assert_eq!(
+                s.plan(u, v, Some(0)),
+                Err(PlanError::StepLimit {
+                    limit: 0,
+                    needed: None
+                })
+            );
+            assert_eq!(s.plan(u, v, Some(1)).map(|p| p.path), Ok(vec![u, v]));
+        }
+    }
+
+    #[test]
+    fn many_queries_on_one_searcher_across_generation_wraparound() {
+        let (configs, edges) = random_graph(11, 45, 2, 4, 0.15, 0.04);
+        let g = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
+        let mut s = Searcher::new(&g);
+        check_all_pairs(&g, &mut s);
+        // Stale stamps everywhere, then a wrap: answers must not change.
+        s.set_generation(u32::MAX - 5);
+        for round in 0..3 {
+            for from in 0..45 {
+                for to in (0..45).rev() {
+                    let want = plan_bfs_reference(&g, from, to).map(|p| p.len() - 1);
+                    let got = s.plan(from, to, None).ok().map(|p| p.steps());
+                    assert_eq!(got, want, "round {round}: {from} -> {to}");
+                }
+            }
+        }
+        assert!(s.generation < 10_000, "the generation wrapped around");
+    }
+
+    #[test]
+    fn nearest_matches_a_brute_force_scan() {
+        let (configs, edges) = random_graph(9, 80, 3, 2, 0.05, 0.01);
+        let g = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
+        let s = Searcher::new(&g);
+        let mut rng = rand::rngs::mock::StepRng::new(17, 0x9e37_79b9_7f4a_7c15);
+        use rand::Rng;
+        for _ in 0..300 {
+            let face = rng.gen_range(0..4u32);
+            let (x, y) = (rng.gen_range(-40.0..40.0), rng.gen_range(-40.0..40.0));
+            let theta = rng.gen_range(-10.0..10.0);
+            let scale = rng.gen_range(0.0..20.0);
+            let brute = configs
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| c.base_face == face)
+                .map(|(i, c)| {
+                    let mut da = (theta - c.theta) % std::f64::consts::TAU;
+                    if da > std::f64::consts::PI {
+                        da -= std::f64::consts::TAU;
+                    } else if da <= -std::f64::consts::PI {
+                        da += std::f64::consts::TAU;
+                    }
+                    (
+                        (x - c.x).powi(2) + (y - c.y).powi(2) + (scale * da).powi(2),
+                        i as u32,
+                    )
+                })
+                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+                .map(|(_, i)| i);
+            assert_eq!(s.nearest(face, x, y, theta, scale), brute, "face {face}");
+        }
+        assert_eq!(s.nearest(0, f64::NAN, 0.0, 0.0, 1.0), None);
+        // Exactly on a configuration, with the angle a full turn away.
+        let c = configs[5];
+        let tau = std::f64::consts::TAU;
+        assert_eq!(
+            s.nearest(c.base_face, c.x, c.y, c.theta + 3.0 * tau, 10.0),
+            Some(5)
+        );
+    }
+
+    #[test]
+    fn nearest_weighs_angles_across_the_wrap() {
+        let (mut configs, _) = random_graph(2, 2, 1, 1, 0.0, 0.0);
+        let pi = std::f64::consts::PI;
+        configs[0] = ConfigRecord {
+            base_face: 0,
+            x: 0.0,
+            y: 0.0,
+            theta: pi - 0.01,
+            ..configs[0]
+        };
+        configs[1] = ConfigRecord {
+            base_face: 0,
+            x: 0.5,
+            y: 0.0,
+            theta: 0.0,
+            ..configs[1]
+        };
+        let g = graph(&configs, &[], DEFAULT_CLOSURE_BUDGET);
+        let s = Searcher::new(&g);
+        // θ = -π + 0.01 is 0.02 rad from config 0 across the wrap, π from config 1.
+        assert_eq!(s.nearest(0, 0.25, 0.0, -pi + 0.01, 1.0), Some(0));
+        // With no weight on angles, position alone decides (a tie goes to the lower id).
+        assert_eq!(s.nearest(0, 0.25, 0.0, -pi + 0.01, 0.0), Some(0));
+        assert_eq!(s.nearest(0, 0.3, 0.0, -pi + 0.01, 0.0), Some(1));
+        assert_eq!(s.nearest(1, 0.0, 0.0, 0.0, 1.0), None);
+    }
+
+    #[test]
+    fn wrap_angle_lands_in_the_half_open_interval() {
+        let pi = std::f64::consts::PI;
+        assert_eq!(wrap_angle(0.0), 0.0);
+        assert_eq!(wrap_angle(pi), pi);
+        assert_eq!(wrap_angle(-pi), pi);
+        assert!((wrap_angle(3.0 * pi) - pi).abs() < 1e-12);
+        assert!((wrap_angle(-0.5) + 0.5).abs() < 1e-15);
+        assert!((wrap_angle(2.0 * pi + 0.25) - 0.25).abs() < 1e-12);
+        for i in -100..100 {
+            let a = i as f64 * 0.37;
+            let w = wrap_angle(a);
+            assert!(w > -pi && w <= pi, "{w}");
+            // The same angle: a whole number of turns away.
+            let turns = (a - w) / std::f64::consts::TAU;
+            assert!((turns - turns.round()).abs() < 1e-12, "{a} -> {w}");
+        }
+        assert!(wrap_angle(f64::NAN).is_nan());
+    }
+}
