@@ -5,9 +5,9 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use planner_core::dominance::{dominance_edges, edge_sites, is_edge, EdgeSite};
-use rayon::prelude::*;
 use planner_core::grasp::enumerate;
 use planner_core::{Gripper, Polyhedron};
+use rayon::prelude::*;
 use std::time::Duration;
 
 fn gripper(n: u32) -> Gripper {
@@ -19,12 +19,16 @@ fn gripper(n: u32) -> Gripper {
 fn enumeration(c: &mut Criterion) {
     let poly = Polyhedron::bundled();
     let mut group = c.benchmark_group("enumerate+ics");
-    group.sample_size(10).measurement_time(Duration::from_secs(5));
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(5));
     for n in [5, 8, 12] {
         let g = gripper(n);
-        group.bench_with_input(BenchmarkId::from_parameter(format!("{n}x{n}")), &g, |b, g| {
-            b.iter(|| enumerate(&poly, g))
-        });
+        group.bench_with_input(
+            BenchmarkId::from_parameter(format!("{n}x{n}")),
+            &g,
+            |b, g| b.iter(|| enumerate(&poly, g)),
+        );
     }
     group.finish();
 }
@@ -32,7 +36,9 @@ fn enumeration(c: &mut Criterion) {
 fn edges(c: &mut Criterion) {
     let poly = Polyhedron::bundled();
     let mut group = c.benchmark_group("edges");
-    group.sample_size(10).measurement_time(Duration::from_secs(5));
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(5));
     let sizes: Vec<u32> = std::env::var("BENCH_GRIDS")
         .ok()
         .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
@@ -48,9 +54,11 @@ fn edges(c: &mut Criterion) {
         // Brute force is quadratic: time one source row in `stride` against every target
         // and multiply by `stride` for the whole graph (the rows are spread evenly).
         let stride = brute_stride(n);
-        group.bench_with_input(BenchmarkId::new(format!("brute-1-in-{stride}"), &id), &(), |b, _| {
-            b.iter(|| brute_rows(&sites, stride))
-        });
+        group.bench_with_input(
+            BenchmarkId::new(format!("brute-1-in-{stride}"), &id),
+            &(),
+            |b, _| b.iter(|| brute_rows(&sites, stride)),
+        );
         eprintln!(
             "edges/{id}: {} configurations, {} edges; multiply brute-1-in-{stride} by {stride}",
             sites.len(),

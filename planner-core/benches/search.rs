@@ -21,9 +21,19 @@ fn main() {
     let path = match arg {
         Some(p) => std::path::PathBuf::from(p),
         None => {
-            let built = build(&Polyhedron::bundled(), &Gripper::bundled(), ("bundled", "bundled"), EdgeMethod::Dominance, &Quiet);
+            let built = build(
+                &Polyhedron::bundled(),
+                &Gripper::bundled(),
+                ("bundled", "bundled"),
+                EdgeMethod::Dominance,
+                &Quiet,
+            );
             let path = dir.path().join("default.graph");
-            let data = GraphData { meta: &built.meta, configs: &built.enumeration.configs, edges: &built.edges };
+            let data = GraphData {
+                meta: &built.meta,
+                configs: &built.enumeration.configs,
+                edges: &built.edges,
+            };
             write_graph(&path, &data).expect("write graph");
             path
         }
@@ -31,14 +41,21 @@ fn main() {
     let t = Instant::now();
     let graph = Graph::open(&path).expect("open graph");
     let open_ms = t.elapsed().as_secs_f64() * 1e3;
-    let opts = planner_core::graph_file::OpenOptions { verify_checksums: false, verify_consistency: false };
+    let opts = planner_core::graph_file::OpenOptions {
+        verify_checksums: false,
+        verify_consistency: false,
+    };
     let t = Instant::now();
     let fast = Graph::open_with(&path, &opts).expect("open graph");
     let open_fast_ms = t.elapsed().as_secs_f64() * 1e3;
     drop(fast);
     println!(
         "graph {}: {} configurations, {} edges; open {:.2} ms (all checks), {:.3} ms (bounds only)",
-        path.display(), graph.num_configs(), graph.num_edges(), open_ms, open_fast_ms
+        path.display(),
+        graph.num_configs(),
+        graph.num_edges(),
+        open_ms,
+        open_fast_ms
     );
     let n = graph.num_configs() as u32;
     let mut searcher = Searcher::new(&graph);
@@ -51,7 +68,9 @@ fn main() {
             reachable.push((a, b));
         }
     }
-    let uniform: Vec<(u32, u32)> = (0..20_000).map(|_| (rng.gen_range(0..n), rng.gen_range(0..n))).collect();
+    let uniform: Vec<(u32, u32)> = (0..20_000)
+        .map(|_| (rng.gen_range(0..n), rng.gen_range(0..n)))
+        .collect();
     for (name, pairs) in [("reachable", &reachable), ("uniform", &uniform)] {
         let mut times = Vec::with_capacity(pairs.len());
         let mut found = 0usize;

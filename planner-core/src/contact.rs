@@ -117,20 +117,38 @@ impl BaseFrame {
             .map(|f| {
                 let pf = &poly.faces()[f];
                 let normal = rotation * pf.normal;
-                let corners: Vec<Vector3<f64>> =
-                    pf.loop_.iter().map(|&i| to_base(&poly.vertices()[i])).collect();
-                let offset = corners.iter().map(|c| normal.dot(c)).sum::<f64>() / corners.len() as f64;
+                let corners: Vec<Vector3<f64>> = pf
+                    .loop_
+                    .iter()
+                    .map(|&i| to_base(&poly.vertices()[i]))
+                    .collect();
+                let offset =
+                    corners.iter().map(|c| normal.dot(c)).sum::<f64>() / corners.len() as f64;
                 let edges = (0..corners.len())
                     .map(|i| {
                         let a = corners[i];
                         let b = corners[(i + 1) % corners.len()];
                         let n = normal.cross(&(b - a)).normalize();
-                        EdgeConstraint { normal: n, offset: n.dot(&a) }
+                        EdgeConstraint {
+                            normal: n,
+                            offset: n.dot(&a),
+                        }
                     })
                     .collect();
                 let mh = normal.xy().norm();
-                let horiz = if mh > NORMAL_EPS { normal.xy() / mh } else { Vector2::zeros() };
-                FaceInBase { index: f, normal, offset, mh, horiz, edges }
+                let horiz = if mh > NORMAL_EPS {
+                    normal.xy() / mh
+                } else {
+                    Vector2::zeros()
+                };
+                FaceInBase {
+                    index: f,
+                    normal,
+                    offset,
+                    mh,
+                    horiz,
+                    edges,
+                }
             })
             .collect();
         let height = poly
@@ -138,7 +156,13 @@ impl BaseFrame {
             .iter()
             .map(|p| to_base(p).z)
             .fold(f64::NEG_INFINITY, f64::max);
-        BaseFrame { base_face, rotation, origin, faces, height }
+        BaseFrame {
+            base_face,
+            rotation,
+            origin,
+            faces,
+            height,
+        }
     }
 
     /// The pose (rotation, translation) for base-frame placement (x, y, θ):
@@ -178,7 +202,9 @@ impl FaceTriple {
     /// normals and the base's positively span space (`μ_i > eps`); else `None`.
     pub fn new(frame: &BaseFrame, faces: [usize; 3]) -> Option<FaceTriple> {
         let f = faces.map(|i| &frame.faces[i]);
-        if f.iter().any(|fi| fi.mz() <= NORMAL_EPS || fi.mh <= NORMAL_EPS) {
+        if f.iter()
+            .any(|fi| fi.mz() <= NORMAL_EPS || fi.mh <= NORMAL_EPS)
+        {
             return None;
         }
         let m = Matrix3::from_columns(&[f[0].normal, f[1].normal, f[2].normal]);
@@ -245,7 +271,12 @@ pub fn pin_lines(
 ) -> [PinLine; 3] {
     std::array::from_fn(|i| {
         let f = &frame.faces[faces[i]];
-        PinLine { p: pins[i], horiz: f.horiz, d: f.d(), e: f.e(k[i], gripper) }
+        PinLine {
+            p: pins[i],
+            horiz: f.horiz,
+            d: f.d(),
+            e: f.e(k[i], gripper),
+        }
     })
 }
 
@@ -261,7 +292,9 @@ pub fn meeting_point(lines: &[PinLine; 3], theta: f64, delta: f64) -> Vector2<f6
         rhs += u * l.rhs(&u, delta);
     }
     // The u_i positively span the plane, so m is positive definite.
-    m.try_inverse().map(|inv| inv * rhs).unwrap_or_else(Vector2::zeros)
+    m.try_inverse()
+        .map(|inv| inv * rhs)
+        .unwrap_or_else(Vector2::zeros)
 }
 
 /// The intersection of lines `i` and `j` at (δ, θ): a vertex of T(δ, θ).

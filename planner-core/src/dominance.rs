@@ -228,12 +228,24 @@ struct Item {
 }
 
 /// Report every pair `(p, b)` with `points[p] <= boxes[b]` componentwise.
-pub fn dominance_pairs(points: &[[f64; 3]], boxes: &[[f64; 3]], emit: &mut dyn FnMut(usize, usize)) {
+pub fn dominance_pairs(
+    points: &[[f64; 3]],
+    boxes: &[[f64; 3]],
+    emit: &mut dyn FnMut(usize, usize),
+) {
     let mut items: Vec<Item> = points
         .iter()
         .enumerate()
-        .map(|(i, k)| Item { key: *k, idx: i as u32, is_box: false })
-        .chain(boxes.iter().enumerate().map(|(i, k)| Item { key: *k, idx: i as u32, is_box: true }))
+        .map(|(i, k)| Item {
+            key: *k,
+            idx: i as u32,
+            is_box: false,
+        })
+        .chain(boxes.iter().enumerate().map(|(i, k)| Item {
+            key: *k,
+            idx: i as u32,
+            is_box: true,
+        }))
         .collect();
     // Points before boxes on equal first keys, so "before" means "<=" in coordinate 0.
     items.sort_unstable_by(|a, b| a.key[0].total_cmp(&b.key[0]).then(a.is_box.cmp(&b.is_box)));
@@ -336,9 +348,8 @@ mod tests {
             let m = rng.gen_range(0..120);
             // Small integer grids force many ties, the case that breaks careless sweeps.
             let span = if round % 2 == 0 { 4.0 } else { 1000.0 };
-            let mut gen = || -> [f64; 3] {
-                std::array::from_fn(|_| (rng.gen::<f64>() * span).floor())
-            };
+            let mut gen =
+                || -> [f64; 3] { std::array::from_fn(|_| (rng.gen::<f64>() * span).floor()) };
             let pts: Vec<[f64; 3]> = (0..n).map(|_| gen()).collect();
             let bxs: Vec<[f64; 3]> = (0..m).map(|_| gen()).collect();
             let mut got = Vec::new();

@@ -80,7 +80,10 @@ pub fn export(graph: &Graph, dir: &Path) -> Result<(), ExportError> {
     let meta = graph.meta();
     let g = &meta.gripper;
     let out = ExportOut {
-        object: ObjectOut { vertices: &meta.object.vertices, faces: &meta.object.faces },
+        object: ObjectOut {
+            vertices: &meta.object.vertices,
+            faces: &meta.object.faces,
+        },
         gripper: GripperOut {
             grid: g.grid,
             pitch: g.pitch,
@@ -111,8 +114,10 @@ pub fn export(graph: &Graph, dir: &Path) -> Result<(), ExportError> {
     };
     let json_path = dir.join("configurations.json");
     write_atomic(&json_path, |w| {
-        serde_json::to_writer(&mut *w, &out)
-            .map_err(|source| ExportError::Json { path: json_path.clone(), source })?;
+        serde_json::to_writer(&mut *w, &out).map_err(|source| ExportError::Json {
+            path: json_path.clone(),
+            source,
+        })?;
         w.write_all(b"\n").map_err(io(&json_path))
     })?;
     let csv_path = dir.join("edges.csv");
@@ -132,7 +137,10 @@ fn write_atomic(
     path: &Path,
     body: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> Result<(), ExportError>,
 ) -> Result<(), ExportError> {
-    let io = |source| ExportError::Io { path: path.to_path_buf(), source };
+    let io = |source| ExportError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     let tmp = path.with_extension("tmp");
     let file = std::fs::File::create(&tmp).map_err(io)?;
     let mut w = std::io::BufWriter::new(file);

@@ -126,7 +126,13 @@ pub fn derive(
     // Pins push along -m_i with weights μ_i, the plate along +z with weight 1 at b:
     // Σ foot_i × (-μ_i m_i) + b × e_z = 0 fixes b's two horizontal coordinates.
     let base_point = Vector3::new(-moment.y, moment.x, 0.0);
-    Derived { jaw, t, feet, base_point, moment_z: moment.z }
+    Derived {
+        jaw,
+        t,
+        feet,
+        base_point,
+        moment_z: moment.z,
+    }
 }
 
 /// The margins of every polygon condition (pin feet inside their faces, base reaction
@@ -155,8 +161,13 @@ pub fn layer_pins(layer: &Layer, gripper: &Gripper) -> [Vector2<f64>; 3] {
 /// Enumerate every immobilizing configuration of `poly` on `gripper`.
 pub fn enumerate(poly: &Polyhedron, gripper: &Gripper) -> Enumeration {
     let tau = poly.tolerance();
-    let mut stats = EnumStats { base_faces: poly.faces().len(), ..EnumStats::default() };
-    let frames: Vec<BaseFrame> = (0..poly.faces().len()).map(|f| BaseFrame::new(poly, f)).collect();
+    let mut stats = EnumStats {
+        base_faces: poly.faces().len(),
+        ..EnumStats::default()
+    };
+    let frames: Vec<BaseFrame> = (0..poly.faces().len())
+        .map(|f| BaseFrame::new(poly, f))
+        .collect();
 
     let start = std::time::Instant::now();
     let mut triples = Vec::new();
@@ -179,7 +190,7 @@ pub fn enumerate(poly: &Polyhedron, gripper: &Gripper) -> Enumeration {
 
     // Candidate layers: every pair of relative cells within reach of the object.
     let offsets = relative_offsets(gripper);
-    let found: Vec<(Layer, Vec<([u32; 3], f64, Vector2<f64>)>)> = triples
+    let found: Vec<(Layer, Vec<ExtensionTriple>)> = triples
         .par_iter()
         .flat_map_iter(|(base, triple)| {
             let frame = &frames[*base];
@@ -220,7 +231,13 @@ pub fn enumerate(poly: &Polyhedron, gripper: &Gripper) -> Enumeration {
     let mut prototypes = Vec::new();
     for (li, (layer, protos)) in found.into_iter().enumerate() {
         for (k, jaw, t) in protos {
-            prototypes.push(Prototype { layer: li as u32, k, jaw, jaw_critical: f64::NAN, t });
+            prototypes.push(Prototype {
+                layer: li as u32,
+                k,
+                jaw,
+                jaw_critical: f64::NAN,
+                t,
+            });
         }
         layers.push(layer);
     }
@@ -272,7 +289,13 @@ pub fn enumerate(poly: &Polyhedron, gripper: &Gripper) -> Enumeration {
     }
     stats.shift_seconds = start.elapsed().as_secs_f64();
     stats.configurations = configs.len();
-    Enumeration { frames, layers, prototypes, configs, stats }
+    Enumeration {
+        frames,
+        layers,
+        prototypes,
+        configs,
+        stats,
+    }
 }
 
 /// Offsets of a pin relative to the first one that fit on the grid, excluding (0, 0).
@@ -337,15 +360,17 @@ fn horizontal_diameter(poly: &Polyhedron, frame: &BaseFrame) -> f64 {
     d
 }
 
-/// The immobilizing extension triples of one layer, with canonical heights:
-/// `(k, δ0, t)` with the first pin at cell (0, 0).
+/// A canonical extension triple of a layer: `(k, δ0, t)` with the first pin at (0, 0).
+type ExtensionTriple = ([u32; 3], f64, Vector2<f64>);
+
+/// The immobilizing extension triples of one layer, with canonical heights.
 fn extensions(
     frame: &BaseFrame,
     layer: &Layer,
     pins: &[Vector2<f64>; 3],
     gripper: &Gripper,
     tau: f64,
-) -> Vec<([u32; 3], f64, Vector2<f64>)> {
+) -> Vec<ExtensionTriple> {
     let max = gripper.max_extension as i64;
     // Affine coefficients of every margin and of δ0 in (j2, j3), at k1 = 0.
     let eval = |k: [f64; 3], buf: &mut Vec<f64>| {
@@ -384,7 +409,8 @@ fn extensions(
         for j3 in lo..=hi {
             let jaw_rel = jaw0 + jaw2 * j2 as f64 + jaw3 * j3 as f64;
             // Smallest common offset c: strict clearance, δ0 >= jaw_min, k >= 0.
-            let clear = ((gripper.pin_radius + frame.height + tau - jaw_rel) / h).floor() as i64 + 1;
+            let clear =
+                ((gripper.pin_radius + frame.height + tau - jaw_rel) / h).floor() as i64 + 1;
             let jaw_min = ((gripper.jaw_min - jaw_rel) / h).ceil() as i64;
             let nonneg = -(j2.min(j3).min(0));
             let c = clear.max(jaw_min).max(nonneg);

@@ -97,7 +97,8 @@ pub fn critical_sinusoids(
             let (fi, fj) = (faces[i], faces[j]);
             // Pin i's base-frame position P' solves ĥ_i·P' = e_i - d_i δ and
             // ĥ_j·P' = e_j - d_j δ - Rz(θ)ĥ_j·D, D the gripper vector from pin i to pin j.
-            let Some(g) = Matrix2::new(fi.horiz.x, fi.horiz.y, fj.horiz.x, fj.horiz.y).try_inverse()
+            let Some(g) =
+                Matrix2::new(fi.horiz.x, fi.horiz.y, fj.horiz.x, fj.horiz.y).try_inverse()
             else {
                 continue;
             };
@@ -115,7 +116,9 @@ pub fn critical_sinusoids(
                 out.push(Critical {
                     i,
                     j,
-                    k0: nh.dot(&p0) + nz * zk - gripper.pin_radius * e.normal.dot(&fi.normal) - e.offset,
+                    k0: nh.dot(&p0) + nz * zk
+                        - gripper.pin_radius * e.normal.dot(&fi.normal)
+                        - e.offset,
                     kd: nh.dot(&pd) + nz,
                     kc: nh.dot(&pc),
                     ks: nh.dot(&ps),

@@ -15,6 +15,9 @@
 //! * [`search`]: shortest plans on a mapped graph.
 //! * [`export`]: the JSON/CSV export that outside checks read.
 
+// Strict geometric tests are written `!(x > tau)` on purpose: a NaN must fail them.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod contact;
 pub mod dominance;
 pub mod export;

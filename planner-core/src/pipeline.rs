@@ -108,5 +108,10 @@ pub fn build(
         method: method.name().to_string(),
         layers: enumeration.layers.len() as u32,
     };
-    Built { enumeration, edges, meta, edge_seconds }
+    Built {
+        enumeration,
+        edges,
+        meta,
+        edge_seconds,
+    }
 }

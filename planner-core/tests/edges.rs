@@ -41,7 +41,10 @@ fn check_graph(poly: &Polyhedron, g: &Gripper, what: &str) -> usize {
         let (ca, cb) = (&en.configs[a as usize], &en.configs[b as usize]);
         assert_ne!(a, b);
         assert_eq!(ca.base_face, cb.base_face, "{what}: edge across base faces");
-        assert!(clearance(poly, g, ca, cb) >= -tol, "{what}: edge {a}->{b} has a penetrating pin");
+        assert!(
+            clearance(poly, g, ca, cb) >= -tol,
+            "{what}: edge {a}->{b} has a penetrating pin"
+        );
     }
     // Sampled non-edges violate the rule.
     let mut rng = rand::rngs::StdRng::seed_from_u64(5);
@@ -54,17 +57,30 @@ fn check_graph(poly: &Polyhedron, g: &Gripper, what: &str) -> usize {
             }
             let (ca, cb) = (&en.configs[a], &en.configs[b]);
             if ca.base_face == cb.base_face {
-                assert!(clearance(poly, g, ca, cb) < tol, "{what}: non-edge {a}->{b} satisfies the rule");
+                assert!(
+                    clearance(poly, g, ca, cb) < tol,
+                    "{what}: non-edge {a}->{b} satisfies the rule"
+                );
             }
         }
     }
-    eprintln!("{what}: {} configurations, {} edges, dominance == brute force", n, dom.len());
+    eprintln!(
+        "{what}: {} configurations, {} edges, dominance == brute force",
+        n,
+        dom.len()
+    );
     dom.len()
 }
 
 #[test]
 fn shipped_objects_dominance_equals_brute_force() {
-    assert!(check_graph(&Polyhedron::bundled(), &gripper(4, 10.0, 20), "tetrahedron 4x4") > 0);
+    assert!(
+        check_graph(
+            &Polyhedron::bundled(),
+            &gripper(4, 10.0, 20),
+            "tetrahedron 4x4"
+        ) > 0
+    );
     let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
     let cube = Polyhedron::load(&data.join("cube.obj")).expect("cube");
     assert_eq!(check_graph(&cube, &gripper(4, 10.0, 20), "cube"), 0);
@@ -79,7 +95,11 @@ fn default_graph_dominance_equals_brute_force() {
 fn random_hull(rng: &mut rand::rngs::StdRng, n: usize, radius: f64) -> Option<Polyhedron> {
     let pts: Vec<Point3<f64>> = (0..n)
         .map(|_| {
-            let v = Vector3::new(rng.gen::<f64>() - 0.5, rng.gen::<f64>() - 0.5, rng.gen::<f64>() - 0.5);
+            let v = Vector3::new(
+                rng.gen::<f64>() - 0.5,
+                rng.gen::<f64>() - 0.5,
+                rng.gen::<f64>() - 0.5,
+            );
             Point3::from(v.normalize() * radius * rng.gen_range(0.8..1.0))
         })
         .collect();

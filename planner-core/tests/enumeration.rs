@@ -12,7 +12,9 @@ use rand::{Rng, SeedableRng};
 use std::path::Path;
 
 fn data(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
 }
 
 fn tetrahedron() -> Polyhedron {
@@ -29,10 +31,20 @@ fn tetrahedron() -> Polyhedron {
 /// brute force must confirm.
 fn prism(s: f64, l: f64, skew: f64) -> Polyhedron {
     let h = s * 3f64.sqrt() / 2.0;
-    let tri = [Point3::new(0.0, 0.0, 0.0), Point3::new(s, 0.0, 0.0), Point3::new(s / 2.0, h, 0.0)];
+    let tri = [
+        Point3::new(0.0, 0.0, 0.0),
+        Point3::new(s, 0.0, 0.0),
+        Point3::new(s / 2.0, h, 0.0),
+    ];
     let d = Vector3::new(skew, skew / 2.0, l);
     let v = vec![tri[0], tri[1], tri[2], tri[0] + d, tri[1] + d, tri[2] + d];
-    let polys = vec![vec![0, 2, 1], vec![3, 4, 5], vec![0, 1, 4, 3], vec![1, 2, 5, 4], vec![2, 0, 3, 5]];
+    let polys = vec![
+        vec![0, 2, 1],
+        vec![3, 4, 5],
+        vec![0, 1, 4, 3],
+        vec![1, 2, 5, 4],
+        vec![2, 0, 3, 5],
+    ];
     Polyhedron::from_polygons(v, polys, "prism").expect("prism is a valid polyhedron")
 }
 
@@ -41,11 +53,21 @@ fn triangular_frustum() -> Polyhedron {
     let h = 3f64.sqrt() / 2.0;
     let tri = |s: f64, z: f64| {
         let c = Vector3::new(s / 2.0, s * h / 3.0, 0.0);
-        [Point3::new(0.0, 0.0, z) - c, Point3::new(s, 0.0, z) - c, Point3::new(s / 2.0, s * h, z) - c]
+        [
+            Point3::new(0.0, 0.0, z) - c,
+            Point3::new(s, 0.0, z) - c,
+            Point3::new(s / 2.0, s * h, z) - c,
+        ]
     };
     let (b, t) = (tri(36.0, 0.0), tri(14.0, 16.0));
     let v = vec![b[0], b[1], b[2], t[0], t[1], t[2]];
-    let polys = vec![vec![0, 2, 1], vec![3, 4, 5], vec![0, 1, 4, 3], vec![1, 2, 5, 4], vec![2, 0, 3, 5]];
+    let polys = vec![
+        vec![0, 2, 1],
+        vec![3, 4, 5],
+        vec![0, 1, 4, 3],
+        vec![1, 2, 5, 4],
+        vec![2, 0, 3, 5],
+    ];
     Polyhedron::from_polygons(v, polys, "triangular frustum").expect("valid frustum")
 }
 
@@ -73,7 +95,11 @@ fn random_hull(seed: u64, n: usize, radius: f64) -> Option<Polyhedron> {
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     let pts: Vec<Point3<f64>> = (0..n)
         .map(|_| {
-            let v = Vector3::new(rng.gen::<f64>() - 0.5, rng.gen::<f64>() - 0.5, rng.gen::<f64>() - 0.5);
+            let v = Vector3::new(
+                rng.gen::<f64>() - 0.5,
+                rng.gen::<f64>() - 0.5,
+                rng.gen::<f64>() - 0.5,
+            );
             Point3::from(v.normalize() * radius * rng.gen_range(0.8..1.0))
         })
         .collect();
@@ -81,7 +107,10 @@ fn random_hull(seed: u64, n: usize, radius: f64) -> Option<Polyhedron> {
 }
 
 fn key_of(c: &ConfigRecord) -> Key {
-    (c.base_face, std::array::from_fn(|i| [c.faces[i], c.pins[i][0], c.pins[i][1], c.pins[i][2]]))
+    (
+        c.base_face,
+        std::array::from_fn(|i| [c.faces[i], c.pins[i][0], c.pins[i][1], c.pins[i][2]]),
+    )
 }
 
 /// Fast and brute-force enumerations agree exactly, poses included.
@@ -92,10 +121,22 @@ fn assert_same_as_brute(poly: &Polyhedron, g: &Gripper, what: &str) -> usize {
     fast_keys.sort_unstable();
     let before = fast_keys.len();
     fast_keys.dedup();
-    assert_eq!(before, fast_keys.len(), "{what}: a configuration appears twice");
+    assert_eq!(
+        before,
+        fast_keys.len(),
+        "{what}: a configuration appears twice"
+    );
     let brute_keys: Vec<Key> = brute.keys().cloned().collect();
-    let only_fast: Vec<_> = fast_keys.iter().filter(|k| !brute.contains_key(k)).take(5).collect();
-    let only_brute: Vec<_> = brute_keys.iter().filter(|k| fast_keys.binary_search(k).is_err()).take(5).collect();
+    let only_fast: Vec<_> = fast_keys
+        .iter()
+        .filter(|k| !brute.contains_key(k))
+        .take(5)
+        .collect();
+    let only_brute: Vec<_> = brute_keys
+        .iter()
+        .filter(|k| fast_keys.binary_search(k).is_err())
+        .take(5)
+        .collect();
     assert!(
         only_fast.is_empty() && only_brute.is_empty(),
         "{what}: {} fast vs {} brute; only fast {only_fast:?}; only brute {only_brute:?}",
@@ -105,18 +146,35 @@ fn assert_same_as_brute(poly: &Polyhedron, g: &Gripper, what: &str) -> usize {
     let tol = 1e-7 * poly.size();
     for c in &fast.configs {
         let b = &brute[&key_of(c)];
-        assert!((c.jaw - b.jaw).abs() < tol, "{what}: jaw {} vs {}", c.jaw, b.jaw);
-        assert!((c.x - b.x).abs() < tol && (c.y - b.y).abs() < tol, "{what}: position");
-        assert!(planner_core::ics::wrap(c.theta - b.theta).abs() < 1e-7, "{what}: theta");
+        assert!(
+            (c.jaw - b.jaw).abs() < tol,
+            "{what}: jaw {} vs {}",
+            c.jaw,
+            b.jaw
+        );
+        assert!(
+            (c.x - b.x).abs() < tol && (c.y - b.y).abs() < tol,
+            "{what}: position"
+        );
+        assert!(
+            planner_core::ics::wrap(c.theta - b.theta).abs() < 1e-7,
+            "{what}: theta"
+        );
     }
-    eprintln!("{what}: {} configurations, fast and brute force agree", fast_keys.len());
+    eprintln!(
+        "{what}: {} configurations, fast and brute force agree",
+        fast_keys.len()
+    );
     fast_keys.len()
 }
 
 #[test]
 fn tetrahedron_matches_brute_force() {
     let n = assert_same_as_brute(&tetrahedron(), &gripper(3, 10.0, 12), "tetrahedron 3x3");
-    assert!(n > 0, "the tetrahedron must have configurations on a 3x3 grid");
+    assert!(
+        n > 0,
+        "the tetrahedron must have configurations on a 3x3 grid"
+    );
     let n4 = assert_same_as_brute(&tetrahedron(), &gripper(4, 9.0, 8), "tetrahedron 4x4");
     assert!(n4 > 0);
 }
@@ -131,11 +189,32 @@ fn cube_has_no_configuration() {
 #[test]
 fn prism_and_frustum_match_brute_force() {
     // Right prism and frustum: no three up-facing faces positively span, so none.
-    assert_eq!(assert_same_as_brute(&prism(30.0, 25.0, 0.0), &gripper(3, 10.0, 10), "right prism"), 0);
+    assert_eq!(
+        assert_same_as_brute(
+            &prism(30.0, 25.0, 0.0),
+            &gripper(3, 10.0, 10),
+            "right prism"
+        ),
+        0
+    );
     let frustum = Polyhedron::load(&data("frustum.obj")).expect("frustum loads");
-    assert_eq!(assert_same_as_brute(&frustum, &gripper(3, 12.0, 8), "frustum"), 0);
-    assert_eq!(assert_same_as_brute(&prism(30.0, 25.0, 12.0), &gripper(3, 10.0, 10), "oblique prism"), 0);
-    let n = assert_same_as_brute(&triangular_frustum(), &gripper(3, 10.0, 10), "triangular frustum");
+    assert_eq!(
+        assert_same_as_brute(&frustum, &gripper(3, 12.0, 8), "frustum"),
+        0
+    );
+    assert_eq!(
+        assert_same_as_brute(
+            &prism(30.0, 25.0, 12.0),
+            &gripper(3, 10.0, 10),
+            "oblique prism"
+        ),
+        0
+    );
+    let n = assert_same_as_brute(
+        &triangular_frustum(),
+        &gripper(3, 10.0, 10),
+        "triangular frustum",
+    );
     assert!(n > 0, "the triangular frustum has configurations");
 }
 
@@ -151,7 +230,14 @@ proptest! {
 
 /// Signed distance of every pin tip centre of `c` beyond its face's grown plane, with the
 /// object placed by (r, t): 0 in contact, < 0 penetrating.
-fn pin_clearances(poly: &Polyhedron, g: &Gripper, c: &ConfigRecord, r: &Matrix3<f64>, t: &Vector3<f64>, jaw: f64) -> [f64; 3] {
+fn pin_clearances(
+    poly: &Polyhedron,
+    g: &Gripper,
+    c: &ConfigRecord,
+    r: &Matrix3<f64>,
+    t: &Vector3<f64>,
+    jaw: f64,
+) -> [f64; 3] {
     std::array::from_fn(|i| {
         let [q, rr, k] = c.pins[i];
         let (x, y) = g.pin_xy(q as i64, rr as i64);
@@ -163,7 +249,10 @@ fn pin_clearances(poly: &Polyhedron, g: &Gripper, c: &ConfigRecord, r: &Matrix3<
 }
 
 fn record_pose(c: &ConfigRecord) -> (Matrix3<f64>, Vector3<f64>) {
-    (Matrix3::from_fn(|i, j| c.rotation[i][j]), Vector3::from(c.translation))
+    (
+        Matrix3::from_fn(|i, j| c.rotation[i][j]),
+        Vector3::from(c.translation),
+    )
 }
 
 /// Every configuration passes a direct 3D check, including isolation under perturbation.
@@ -176,14 +265,27 @@ fn assert_direct_checks(poly: &Polyhedron, g: &Gripper, what: &str) -> usize {
         // The pose puts the base face on the plate, everything above it.
         let base = c.base_face as usize;
         for p in poly.face_points(base) {
-            assert!((r * p.coords + t).z.abs() < 1e-9 * poly.size(), "{what}: base face off the plate");
+            assert!(
+                (r * p.coords + t).z.abs() < 1e-9 * poly.size(),
+                "{what}: base face off the plate"
+            );
         }
-        let top = poly.vertices().iter().map(|p| (r * p.coords + t).z).fold(f64::MIN, f64::max);
+        let top = poly
+            .vertices()
+            .iter()
+            .map(|p| (r * p.coords + t).z)
+            .fold(f64::MIN, f64::max);
         assert!(top < c.jaw - g.pin_radius, "{what}: clearance");
-        assert!(poly.vertices().iter().all(|p| (r * p.coords + t).z > -1e-9 * poly.size()));
+        assert!(poly
+            .vertices()
+            .iter()
+            .all(|p| (r * p.coords + t).z > -1e-9 * poly.size()));
         // Contact at the right distance, feet inside their faces.
         for (i, d) in pin_clearances(poly, g, c, &r, &t, c.jaw).iter().enumerate() {
-            assert!(d.abs() < 1e-9 * poly.size(), "{what}: pin {i} off its plane by {d}");
+            assert!(
+                d.abs() < 1e-9 * poly.size(),
+                "{what}: pin {i} off its plane by {d}"
+            );
         }
         let cells = c.pins.map(|p| [p[0] as i64, p[1] as i64]);
         let k = c.pins.map(|p| p[2] as i64);
@@ -194,15 +296,27 @@ fn assert_direct_checks(poly: &Polyhedron, g: &Gripper, what: &str) -> usize {
         // Isolation: any small motion in (x, y, θ) at the same jaw makes a pin penetrate.
         let eps = 1e-5 * poly.size();
         for _ in 0..16 {
-            let dir = Vector3::new(rng.gen::<f64>() - 0.5, rng.gen::<f64>() - 0.5, rng.gen::<f64>() - 0.5).normalize();
+            let dir = Vector3::new(
+                rng.gen::<f64>() - 0.5,
+                rng.gen::<f64>() - 0.5,
+                rng.gen::<f64>() - 0.5,
+            )
+            .normalize();
             let theta = c.theta + dir.z * eps / poly.size();
-            let rz = *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), theta - c.theta).matrix();
+            let rz =
+                *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), theta - c.theta).matrix();
             // Rotate about the base centroid, then translate.
             let centre = Vector3::new(c.x, c.y, 0.0);
             let r2 = rz * r;
             let t2 = rz * (t - centre) + centre + Vector3::new(dir.x, dir.y, 0.0) * eps;
-            let worst = pin_clearances(poly, g, c, &r2, &t2, c.jaw).iter().cloned().fold(f64::MAX, f64::min);
-            assert!(worst < -tau * 1e-3, "{what}: perturbation {dir:?} stays free ({worst})");
+            let worst = pin_clearances(poly, g, c, &r2, &t2, c.jaw)
+                .iter()
+                .cloned()
+                .fold(f64::MAX, f64::min);
+            assert!(
+                worst < -tau * 1e-3,
+                "{what}: perturbation {dir:?} stays free ({worst})"
+            );
         }
         assert!(c.jaw_critical >= c.jaw, "{what}: δ* below δ0");
     }
@@ -213,7 +327,13 @@ fn assert_direct_checks(poly: &Polyhedron, g: &Gripper, what: &str) -> usize {
 fn every_configuration_passes_direct_checks() {
     let n = assert_direct_checks(&tetrahedron(), &Gripper::bundled(), "tetrahedron default");
     assert!(n > 100);
-    assert!(assert_direct_checks(&triangular_frustum(), &Gripper::bundled(), "triangular frustum") > 0);
+    assert!(
+        assert_direct_checks(
+            &triangular_frustum(),
+            &Gripper::bundled(),
+            "triangular frustum"
+        ) > 0
+    );
     for seed in [3, 5] {
         if let Some(p) = random_hull(seed, 7, 18.0) {
             assert_direct_checks(&p, &Gripper::bundled(), &format!("hull {seed}"));
@@ -222,7 +342,15 @@ fn every_configuration_passes_direct_checks() {
 }
 
 /// Where pins i and j both touch their grown planes at (δ, θ): the placement's (tx, ty).
-fn vertex_placement(poly: &Polyhedron, g: &Gripper, c: &ConfigRecord, i: usize, j: usize, delta: f64, theta: f64) -> Option<Placement> {
+fn vertex_placement(
+    poly: &Polyhedron,
+    g: &Gripper,
+    c: &ConfigRecord,
+    i: usize,
+    j: usize,
+    delta: f64,
+    theta: f64,
+) -> Option<Placement> {
     let base = c.base_face as usize;
     let r = pose_rotation(poly, base, theta);
     let tz = poly.faces()[base].offset;
@@ -239,10 +367,20 @@ fn vertex_placement(poly: &Polyhedron, g: &Gripper, c: &ConfigRecord, i: usize, 
         rhs[row] = n.x * x + n.y * y + n.z * (cz - tz) - f.offset - g.pin_radius;
     }
     let s = m.try_inverse()? * rhs;
-    Some(Placement { r, t: Vector3::new(s.x, s.y, tz) })
+    Some(Placement {
+        r,
+        t: Vector3::new(s.x, s.y, tz),
+    })
 }
 
-fn foot_margin(poly: &Polyhedron, g: &Gripper, c: &ConfigRecord, pl: &Placement, p: usize, delta: f64) -> f64 {
+fn foot_margin(
+    poly: &Polyhedron,
+    g: &Gripper,
+    c: &ConfigRecord,
+    pl: &Placement,
+    p: usize,
+    delta: f64,
+) -> f64 {
     let [q, rr, k] = c.pins[p];
     let (x, y) = g.pin_xy(q as i64, rr as i64);
     let centre = Vector3::new(x, y, delta - k as f64 * g.height_step);
@@ -253,14 +391,20 @@ fn foot_margin(poly: &Polyhedron, g: &Gripper, c: &ConfigRecord, pl: &Placement,
 
 /// T(δ, θ) is non-empty: at the vertex of lines 0 and 1, pin 2 is free.
 fn in_range(poly: &Polyhedron, g: &Gripper, c: &ConfigRecord, delta: f64, theta: f64) -> bool {
-    let Some(pl) = vertex_placement(poly, g, c, 0, 1, delta, theta) else { return false };
+    let Some(pl) = vertex_placement(poly, g, c, 0, 1, delta, theta) else {
+        return false;
+    };
     pin_clearances(poly, g, c, &pl.r, &pl.t, delta)[2] >= 0.0
 }
 
 fn enclosure(poly: &Polyhedron, g: &Gripper, c: &ConfigRecord, delta: f64, theta: f64) -> bool {
     for (i, j) in [(0, 1), (0, 2), (1, 2)] {
-        let Some(pl) = vertex_placement(poly, g, c, i, j, delta, theta) else { return false };
-        if foot_margin(poly, g, c, &pl, i, delta) < 0.0 || foot_margin(poly, g, c, &pl, j, delta) < 0.0 {
+        let Some(pl) = vertex_placement(poly, g, c, i, j, delta, theta) else {
+            return false;
+        };
+        if foot_margin(poly, g, c, &pl, i, delta) < 0.0
+            || foot_margin(poly, g, c, &pl, j, delta) < 0.0
+        {
             return false;
         }
     }
@@ -276,7 +420,11 @@ fn range_ends(poly: &Polyhedron, g: &Gripper, c: &ConfigRecord, delta: f64) -> (
         let (mut lo, mut hi) = (0.0, std::f64::consts::PI);
         for _ in 0..60 {
             let mid = (lo + hi) / 2.0;
-            if in_range(poly, g, c, delta, c.theta + sign * mid) { lo = mid } else { hi = mid }
+            if in_range(poly, g, c, delta, c.theta + sign * mid) {
+                lo = mid
+            } else {
+                hi = mid
+            }
         }
         c.theta + sign * lo
     };
@@ -300,7 +448,11 @@ fn scanned_critical(poly: &Polyhedron, g: &Gripper, c: &ConfigRecord) -> f64 {
     }
     for _ in 0..40 {
         let mid = (lo + hi) / 2.0;
-        if fails_at(poly, g, c, mid, 2000) { hi = mid } else { lo = mid }
+        if fails_at(poly, g, c, mid, 2000) {
+            hi = mid
+        } else {
+            lo = mid
+        }
     }
     hi
 }
@@ -333,8 +485,14 @@ fn assert_critical_matches_scan(poly: &Polyhedron, g: &Gripper, limit: usize, wh
 
 #[test]
 fn critical_jaw_matches_numeric_scan() {
-    let mut n = assert_critical_matches_scan(&tetrahedron(), &Gripper::bundled(), 120, "tetrahedron");
-    n += assert_critical_matches_scan(&triangular_frustum(), &Gripper::bundled(), 60, "triangular frustum");
+    let mut n =
+        assert_critical_matches_scan(&tetrahedron(), &Gripper::bundled(), 120, "tetrahedron");
+    n += assert_critical_matches_scan(
+        &triangular_frustum(),
+        &Gripper::bundled(),
+        60,
+        "triangular frustum",
+    );
     for seed in [3, 5, 8] {
         if let Some(p) = random_hull(seed, 7, 18.0) {
             n += assert_critical_matches_scan(&p, &Gripper::bundled(), 30, &format!("hull {seed}"));

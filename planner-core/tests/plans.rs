@@ -11,10 +11,20 @@ use rand::{Rng, SeedableRng};
 #[test]
 fn plans_on_the_brute_force_graph_are_shortest_and_valid() {
     let g = common::gripper(3, 10.0, 20);
-    let built = build(&Polyhedron::bundled(), &g, ("bundled", "test"), EdgeMethod::Brute, &Quiet);
+    let built = build(
+        &Polyhedron::bundled(),
+        &g,
+        ("bundled", "test"),
+        EdgeMethod::Brute,
+        &Quiet,
+    );
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("brute.graph");
-    let data = GraphData { meta: &built.meta, configs: &built.enumeration.configs, edges: &built.edges };
+    let data = GraphData {
+        meta: &built.meta,
+        configs: &built.enumeration.configs,
+        edges: &built.edges,
+    };
     write_graph(&path, &data).expect("write");
     let graph = Graph::open(&path).expect("open");
     assert_eq!(graph.num_edges(), built.edges.len());
@@ -27,7 +37,11 @@ fn plans_on_the_brute_force_graph_are_shortest_and_valid() {
         let a = rng.gen_range(0..n);
         let b = if i % 2 == 0 {
             let succ = graph.successors(a);
-            if succ.is_empty() { rng.gen_range(0..n) } else { plan_walk(&graph, a, &mut rng) }
+            if succ.is_empty() {
+                rng.gen_range(0..n)
+            } else {
+                plan_walk(&graph, a, &mut rng)
+            }
         } else {
             rng.gen_range(0..n)
         };
@@ -37,7 +51,10 @@ fn plans_on_the_brute_force_graph_are_shortest_and_valid() {
                 assert_eq!(plan.path.len(), want.len(), "{a}->{b}: not shortest");
                 assert_eq!((plan.path[0], *plan.path.last().unwrap()), (a, b));
                 for w in plan.path.windows(2) {
-                    assert!(built.edges.binary_search(&(w[0], w[1])).is_ok(), "{a}->{b}: {w:?} is no edge");
+                    assert!(
+                        built.edges.binary_search(&(w[0], w[1])).is_ok(),
+                        "{a}->{b}: {w:?} is no edge"
+                    );
                 }
                 found += 1;
                 longest = longest.max(plan.steps());
@@ -46,7 +63,10 @@ fn plans_on_the_brute_force_graph_are_shortest_and_valid() {
             (got, want) => panic!("{a}->{b}: search {got:?}, reference {want:?}"),
         }
     }
-    assert!(found > 1000 && longest >= 3, "only {found} reachable pairs, longest {longest}");
+    assert!(
+        found > 1000 && longest >= 3,
+        "only {found} reachable pairs, longest {longest}"
+    );
 }
 
 /// A configuration a few random edges downstream of `a`.

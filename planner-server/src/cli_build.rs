@@ -43,7 +43,10 @@ pub struct BuildArgs {
 }
 
 /// Load the object and gripper named on the command line, or the bundled defaults.
-pub fn load_inputs(object: Option<&Path>, gripper: Option<&Path>) -> Result<(Polyhedron, String, Gripper, String)> {
+pub fn load_inputs(
+    object: Option<&Path>,
+    gripper: Option<&Path>,
+) -> Result<(Polyhedron, String, Gripper, String)> {
     let (poly, osrc) = match object {
         Some(p) => (Polyhedron::load(p)?, p.display().to_string()),
         None => (Polyhedron::bundled(), "bundled tetrahedron".to_string()),
@@ -101,11 +104,18 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
         Method::Dominance => EdgeMethod::Dominance,
         Method::Brute => EdgeMethod::Brute,
     };
-    let bars = Bars { bar: Mutex::new(None) };
+    let bars = Bars {
+        bar: Mutex::new(None),
+    };
     let built = build(&poly, &grip, (&osrc, &gsrc), method, &bars);
     let start = Instant::now();
-    let data = GraphData { meta: &built.meta, configs: &built.enumeration.configs, edges: &built.edges };
-    let summary = write_graph(&args.out, &data).with_context(|| format!("writing {}", args.out.display()))?;
+    let data = GraphData {
+        meta: &built.meta,
+        configs: &built.enumeration.configs,
+        edges: &built.edges,
+    };
+    let summary =
+        write_graph(&args.out, &data).with_context(|| format!("writing {}", args.out.display()))?;
     let write_seconds = start.elapsed().as_secs_f64();
     let s = built.stats();
     if args.json {
@@ -129,21 +139,54 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
         );
     }
     let ms = |x: f64| format!("{:>9.1} ms", x * 1e3);
-    println!("object   {osrc}: {} faces, size {:.3}", poly.faces().len(), poly.size());
-    println!("gripper  {gsrc}: {}x{} pins, pitch {}", grip.grid[0], grip.grid[1], grip.pitch);
+    println!(
+        "object   {osrc}: {} faces, size {:.3}",
+        poly.faces().len(),
+        poly.size()
+    );
+    println!(
+        "gripper  {gsrc}: {}x{} pins, pitch {}",
+        grip.grid[0], grip.grid[1], grip.pitch
+    );
     println!("stage                        count      time");
     println!("base faces              {:>10}", s.base_faces);
     println!("face triples            {:>10}", s.face_triples);
-    println!("prototypes (positions)  {:>10} {}", s.layers, ms(s.prototype_seconds));
-    println!("prototypes (+extension) {:>10}   (configurations before shifts)", s.prototypes);
-    println!("critical jaw δ*         {:>10} {}", s.prototypes, ms(s.ics_seconds));
-    println!("configurations (shifts) {:>10} {}", s.configurations, ms(s.shift_seconds));
-    println!("edges ({:<9})       {:>10} {}", method.name(), built.edges.len(), ms(built.edge_seconds));
+    println!(
+        "prototypes (positions)  {:>10} {}",
+        s.layers,
+        ms(s.prototype_seconds)
+    );
+    println!(
+        "prototypes (+extension) {:>10}   (configurations before shifts)",
+        s.prototypes
+    );
+    println!(
+        "critical jaw δ*         {:>10} {}",
+        s.prototypes,
+        ms(s.ics_seconds)
+    );
+    println!(
+        "configurations (shifts) {:>10} {}",
+        s.configurations,
+        ms(s.shift_seconds)
+    );
+    println!(
+        "edges ({:<9})       {:>10} {}",
+        method.name(),
+        built.edges.len(),
+        ms(built.edge_seconds)
+    );
     println!(
         "components              {:>10}   strongly connected; largest {} configurations; {} weakly connected",
         summary.num_sccs, summary.largest_scc, summary.num_wccs
     );
-    println!("graph file              {:>10} {}   {} bytes -> {}", "", ms(write_seconds), summary.bytes, args.out.display());
+    println!(
+        "graph file              {:>10} {}   {} bytes -> {}",
+        "",
+        ms(write_seconds),
+        summary.bytes,
+        args.out.display()
+    );
     Ok(())
 }
 
@@ -214,7 +257,10 @@ pub fn run_plan(args: &PlanArgs) -> Result<()> {
                 })
                 .collect();
             if args.json {
-                println!("{}", json!({ "steps": plan.steps(), "path": plan.path, "configurations": steps, "micros": micros }));
+                println!(
+                    "{}",
+                    json!({ "steps": plan.steps(), "path": plan.path, "configurations": steps, "micros": micros })
+                );
             } else {
                 print_plan_text(&graph, &plan.path);
             }
@@ -222,7 +268,10 @@ pub fn run_plan(args: &PlanArgs) -> Result<()> {
         }
         Err(e) => {
             if args.json {
-                println!("{}", json!({ "steps": null, "path": null, "error": e.to_string(), "reason": reason(&e) }));
+                println!(
+                    "{}",
+                    json!({ "steps": null, "path": null, "error": e.to_string(), "reason": reason(&e) })
+                );
                 std::process::exit(1);
             }
             bail!("no plan from {} to {}: {e}", args.from, args.to)
@@ -250,7 +299,12 @@ pub fn print_plan_text(graph: &Graph, path: &[u32]) {
     for (step, &id) in path.iter().enumerate() {
         let Some(c) = graph.config(id) else { continue };
         let pins: Vec<String> = (0..3)
-            .map(|i| format!("{}:{},{},{}", c.faces[i], c.pins[i][0], c.pins[i][1], c.pins[i][2]))
+            .map(|i| {
+                format!(
+                    "{}:{},{},{}",
+                    c.faces[i], c.pins[i][0], c.pins[i][1], c.pins[i][2]
+                )
+            })
             .collect();
         println!(
             "{step:>5} {id:>6} {:>5}  {:<38} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.3}",

@@ -72,7 +72,10 @@ impl Placement {
     pub fn on_base(poly: &Polyhedron, f: usize, theta: f64, tx: f64, ty: f64) -> Placement {
         let r = pose_rotation(poly, f, theta);
         let face = &poly.faces()[f];
-        Placement { r, t: Vector3::new(tx, ty, face.offset) }
+        Placement {
+            r,
+            t: Vector3::new(tx, ty, face.offset),
+        }
     }
 
     pub fn to_mesh(&self, p: &Vector3<f64>) -> Point3<f64> {
@@ -107,7 +110,8 @@ pub fn solve_contacts(
         m[(i, 0)] = -n.x;
         m[(i, 1)] = -n.y;
         m[(i, 2)] = n.z;
-        rhs[i] = face.offset + g.pin_radius - n.x * x - n.y * y + n.z * (k[i] as f64 * g.height_step + tz);
+        rhs[i] = face.offset + g.pin_radius - n.x * x - n.y * y
+            + n.z * (k[i] as f64 * g.height_step + tz);
     }
     let s = m.lu().solve(&rhs)?;
     Some((s.x, s.y, s.z))
@@ -115,7 +119,15 @@ pub fn solve_contacts(
 
 /// z-moment of unit-weighted pin forces (weights from force balance) at θ; its roots are
 /// the equilibrium orientations.
-fn moment_z(poly: &Polyhedron, g: &Gripper, base: usize, faces: &[usize; 3], cells: &[[i64; 2]; 3], mu: &[f64; 3], theta: f64) -> f64 {
+fn moment_z(
+    poly: &Polyhedron,
+    g: &Gripper,
+    base: usize,
+    faces: &[usize; 3],
+    cells: &[[i64; 2]; 3],
+    mu: &[f64; 3],
+    theta: f64,
+) -> f64 {
     let r = pose_rotation(poly, base, theta);
     let mut tz = 0.0;
     for i in 0..3 {
@@ -148,12 +160,19 @@ pub fn check_candidate(
 ) -> Option<Found> {
     let tau = poly.tolerance();
     let (tx, ty, jaw) = solve_contacts(poly, g, base, faces, cells, k, theta)?;
-    if k.iter().any(|&ki| ki < 0 || ki > g.max_extension as i64) || jaw < g.jaw_min || jaw > g.jaw_max {
+    if k.iter().any(|&ki| ki < 0 || ki > g.max_extension as i64)
+        || jaw < g.jaw_min
+        || jaw > g.jaw_max
+    {
         return None;
     }
     let pl = Placement::on_base(poly, base, theta, tx, ty);
     // Clearance: the highest point below the retracted pins' tips.
-    let top = poly.vertices().iter().map(|p| pl.to_gripper(p).z).fold(f64::MIN, f64::max);
+    let top = poly
+        .vertices()
+        .iter()
+        .map(|p| pl.to_gripper(p).z)
+        .fold(f64::MIN, f64::max);
     if !(jaw - g.pin_radius - top > tau) {
         return None;
     }
@@ -183,22 +202,44 @@ pub fn check_candidate(
     }
     // b × e_z = (b_y, -b_x, 0) must cancel the pins' moment.
     let (bx, by) = (moment.y, -moment.x);
-    assert!(moment.z.abs() < 1e-6 * poly.size(), "not an equilibrium orientation");
+    assert!(
+        moment.z.abs() < 1e-6 * poly.size(),
+        "not an equilibrium orientation"
+    );
     let b_mesh = pl.to_mesh(&Vector3::new(bx, by, 0.0));
     if !(polygon_margin(poly, base, &b_mesh) > tau) {
         return None;
     }
     let c = pl.to_gripper(&centroid(poly, base));
-    Some(Found { jaw, x: c.x, y: c.y, theta })
+    Some(Found {
+        jaw,
+        x: c.x,
+        y: c.y,
+        theta,
+    })
 }
 
 /// The immobilizing equilibrium orientation for pins at `cells` on `faces`, if any: the
 /// root of the z-moment at which the contact jaw (from the linear contact solve) is a
 /// strict local minimum.
-pub fn immobilizing_theta(poly: &Polyhedron, g: &Gripper, base: usize, faces: &[usize; 3], cells: &[[i64; 2]; 3]) -> Option<f64> {
+pub fn immobilizing_theta(
+    poly: &Polyhedron,
+    g: &Gripper,
+    base: usize,
+    faces: &[usize; 3],
+    cells: &[[i64; 2]; 3],
+) -> Option<f64> {
     let mu = force_weights(poly, base, faces)?;
     let a = moment_z(poly, g, base, faces, cells, &mu, 0.0);
-    let b = moment_z(poly, g, base, faces, cells, &mu, std::f64::consts::FRAC_PI_2);
+    let b = moment_z(
+        poly,
+        g,
+        base,
+        faces,
+        cells,
+        &mu,
+        std::f64::consts::FRAC_PI_2,
+    );
     if a.hypot(b) < 1e-12 {
         return None;
     }
@@ -237,7 +278,10 @@ pub fn brute_enumerate(poly: &Polyhedron, g: &Gripper) -> BTreeMap<Key, Found> {
                     if faces.contains(&base) {
                         continue;
                     }
-                    if faces.iter().any(|&f| !(nb.dot(&poly.faces()[f].normal) < -1e-9)) {
+                    if faces
+                        .iter()
+                        .any(|&f| !(nb.dot(&poly.faces()[f].normal) < -1e-9))
+                    {
                         continue;
                     }
                     match force_weights(poly, base, &faces) {
@@ -251,14 +295,17 @@ pub fn brute_enumerate(poly: &Polyhedron, g: &Gripper) -> BTreeMap<Key, Found> {
                                     continue;
                                 }
                                 let cs = [*c1, *c2, *c3];
-                                let Some(theta) = immobilizing_theta(poly, g, base, &faces, &cs) else {
+                                let Some(theta) = immobilizing_theta(poly, g, base, &faces, &cs)
+                                else {
                                     continue;
                                 };
                                 for k1 in 0..=kmax {
                                     for k2 in 0..=kmax {
                                         for k3 in 0..=kmax {
                                             let k = [k1, k2, k3];
-                                            let Some(found) = check_candidate(poly, g, base, &faces, &cs, &k, theta) else {
+                                            let Some(found) = check_candidate(
+                                                poly, g, base, &faces, &cs, &k, theta,
+                                            ) else {
                                                 continue;
                                             };
                                             if is_lowerable(poly, g, base, &faces, &cs, &k, theta) {
@@ -267,7 +314,12 @@ pub fn brute_enumerate(poly: &Polyhedron, g: &Gripper) -> BTreeMap<Key, Found> {
                                             let key: Key = (
                                                 base as u32,
                                                 std::array::from_fn(|i| {
-                                                    [faces[i] as u32, cs[i][0] as u32, cs[i][1] as u32, k[i] as u32]
+                                                    [
+                                                        faces[i] as u32,
+                                                        cs[i][0] as u32,
+                                                        cs[i][1] as u32,
+                                                        k[i] as u32,
+                                                    ]
                                                 }),
                                             );
                                             out.insert(key, found);
@@ -286,7 +338,15 @@ pub fn brute_enumerate(poly: &Polyhedron, g: &Gripper) -> BTreeMap<Key, Found> {
 
 /// Whether all extensions one step lower still give clearance and jaw_min (then `k` is not
 /// canonical).
-fn is_lowerable(poly: &Polyhedron, g: &Gripper, base: usize, faces: &[usize; 3], cells: &[[i64; 2]; 3], k: &[i64; 3], theta: f64) -> bool {
+fn is_lowerable(
+    poly: &Polyhedron,
+    g: &Gripper,
+    base: usize,
+    faces: &[usize; 3],
+    cells: &[[i64; 2]; 3],
+    k: &[i64; 3],
+    theta: f64,
+) -> bool {
     let lower = k.map(|x| x - 1);
     if lower.iter().any(|&x| x < 0) {
         return false;
@@ -295,7 +355,11 @@ fn is_lowerable(poly: &Polyhedron, g: &Gripper, base: usize, faces: &[usize; 3],
         return false;
     };
     let pl = Placement::on_base(poly, base, theta, tx, ty);
-    let top = poly.vertices().iter().map(|p| pl.to_gripper(p).z).fold(f64::MIN, f64::max);
+    let top = poly
+        .vertices()
+        .iter()
+        .map(|p| pl.to_gripper(p).z)
+        .fold(f64::MIN, f64::max);
     jaw - g.pin_radius - top > poly.tolerance() && jaw >= g.jaw_min
 }
 
