@@ -1,1 +1,58 @@
-fn main() {}
+//! The `planner` command line.
+
+use clap::{Parser, Subcommand};
+
+// --- server subcommands ---
+// Owned by the planner-server engineer until the lead takes main.rs over; the lead adds
+// build/export/plan/render/demo to `Command`.
+use planner_server::{cli_build, cli_loadtest, cli_query, cli_serve};
+use planner_server::{cli_demo, cli_render}; // TEMP(render)
+
+/// In-hand manipulation planner for a reconfigurable gripper.
+#[derive(Parser, Debug)]
+#[command(name = "planner", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Enumerate immobilizing configurations, compute δ*, build the edges, write the graph file.
+    Build(cli_build::BuildArgs),
+    /// Write configurations.json and edges.csv (model.md's export) from a graph file.
+    Export(cli_build::ExportArgs),
+    /// Plan in process on a graph file: the fewest steps from one configuration to another.
+    Plan(cli_build::PlanArgs),
+    /// Serve path queries over iceoryx2 until SIGINT/SIGTERM (SIGHUP reloads the graph).
+    Serve(cli_serve::ServeArgs),
+    /// Ask a running server for a plan, a configuration, or its facts.
+    Query(cli_query::QueryArgs),
+    /// Load-test a running server against the raw IPC echo baseline.
+    Loadtest(cli_loadtest::LoadtestArgs),
+    /// Draw a configuration, its ICS region, a plan or the graph as SVG.
+    Render(cli_render::RenderArgs), // TEMP(render)
+    /// Build the default graph, serve it, plan, execute on the simulator and draw it.
+    Demo(cli_demo::DemoArgs), // TEMP(render)
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Build(args) => cli_build::run_build(&args),
+        Command::Export(args) => cli_build::run_export(&args),
+        Command::Plan(args) => cli_build::run_plan(&args),
+        Command::Serve(args) => cli_serve::run(args),
+        Command::Query(args) => cli_query::run(args),
+        Command::Loadtest(args) => cli_loadtest::run(args),
+        Command::Render(args) => cli_render::run(&args), // TEMP(render)
+        Command::Demo(args) => cli_demo::run(&args), // TEMP(render)
+    };
+    // `{:#}` prints the whole cause chain on one line, without the backtrace that
+    // returning the error from main would add under RUST_BACKTRACE.
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+// --- end server subcommands ---

@@ -1,0 +1,499 @@
+//! The `gripper-bridge` command line: `schedule`, `sim` and `run`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand};
+use gripper_bridge::bridge::{Event, ExecOptions, Executor, PlanContext, RunRecord, RunReport};
+use gripper_bridge::geometry::ObjectModel;
+use gripper_bridge::schedule::build_schedule;
+use gripper_bridge::sim::{SimOptions, World};
+use gripper_bridge::simcore::{FaultPlan, SimCore};
+use gripper_bridge::simproc::{serve, SimProcessOptions, SimSignals};
+use gripper_bridge::transport::{IpcController, DEFAULT_CONTROLLER};
+use planner_core::graph_file::Graph;
+use planner_core::search::Searcher;
+use planner_core::{Gripper, Polyhedron};
+use planner_server::client::PlannerClient;
+use planner_server::transport::{quiet_ipc_logs, DEFAULT_SERVICE};
+use schemas::ipc::{Goal, PlanStep};
+use serde_json::json;
+
+/// Executes in-hand manipulation plans on a (simulated) reconfigurable gripper.
+#[derive(Parser, Debug)]
+#[command(name = "gripper-bridge", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Print the timed command schedule of the plan between two configurations (JSON).
+    Schedule(ScheduleArgs),
+    /// Run the simulated gripper controller until SIGINT/SIGTERM (SIGUSR1: e-stop).
+    Sim(SimArgs),
+    /// Ask the planner server for a plan and execute it on a controller.
+    Run(RunArgs),
+}
+
+/// Arguments of `gripper-bridge schedule`.
+#[derive(Args, Debug)]
+struct ScheduleArgs {
+    /// The graph file (from `planner build`).
+    #[arg(long, value_name = "FILE")]
+    graph: PathBuf,
+    /// Start configuration id.
+    #[arg(long, value_name = "ID")]
+    from: u32,
+    /// Goal configuration id.
+    #[arg(long, value_name = "ID")]
+    to: u32,
+    /// Largest acceptable number of steps (default: no limit).
+    #[arg(long, value_name = "N")]
+    max_steps: Option<u32>,
+}
+
+/// Arguments of `gripper-bridge sim`.
+#[derive(Args, Debug)]
+struct SimArgs {
+    /// Take the object and the gripper from this graph file's metadata (default: the
+    /// bundled tetrahedron and 5x5 gripper, i.e. those of the default graph).
+    #[arg(long, value_name = "FILE")]
+    graph: Option<PathBuf>,
+    /// The controller name (prefix of its iceoryx2 services).
+    #[arg(long, value_name = "NAME", default_value = DEFAULT_CONTROLLER)]
+    controller: String,
+    /// Real seconds per nominal second of motion: 1 is real time, 0 instantaneous (same
+    /// simulation and checks, no waiting).
+    #[arg(long, value_name = "S", default_value_t = 0.0)]
+    time_scale: f64,
+    /// Largest jaw increment between two quasi-static projections (default ρ/20).
+    #[arg(long, value_name = "LENGTH")]
+    jaw_increment: Option<f64>,
+    /// Inject a fault: drop@SEQ, reject@SEQ, duplicate@SEQ, delay@SEQ:MS, estop@SEQ[:MS],
+    /// crash@SEQ, nudge@SEQ:DX (SEQ: schedule number). Repeatable.
+    #[arg(long = "fault", value_name = "SPEC")]
+    faults: Vec<String>,
+    /// Append one JSON line per received command to this file.
+    #[arg(long, value_name = "FILE")]
+    log: Option<PathBuf>,
+    /// Milliseconds between state reports (the heartbeat).
+    #[arg(long, value_name = "MS", default_value_t = 10)]
+    state_period_ms: u64,
+}
+
+/// Arguments of `gripper-bridge run`.
+#[derive(Args, Debug)]
+struct RunArgs {
+    /// Start configuration id.
+    #[arg(long, value_name = "ID", required_unless_present = "resume")]
+    from: Option<u32>,
+    /// Goal configuration id.
+    #[arg(long, value_name = "ID", required_unless_present = "resume")]
+    to: Option<u32>,
+    /// The planner server's iceoryx2 service.
+    #[arg(long, value_name = "NAME", default_value = DEFAULT_SERVICE)]
+    service: String,
+    /// The controller name.
+    #[arg(long, value_name = "NAME", default_value = DEFAULT_CONTROLLER)]
+    controller: String,
+    /// The graph file, for the object and the gripper (default: the file the server
+    /// serves, as it reports).
+    #[arg(long, value_name = "FILE")]
+    graph: Option<PathBuf>,
+    /// Resume after this many completed steps (the controller holds the object at that
+    /// step's configuration, or inside the next one's inescapable region).
+    #[arg(long, value_name = "STEPS", conflicts_with = "resume")]
+    resume_from: Option<usize>,
+    /// Resume the run recorded in this state file (plan and completed steps from it).
+    #[arg(long, value_name = "FILE")]
+    resume: Option<PathBuf>,
+    /// Record progress in this state file after every step (for `--resume`; a resumed run
+    /// records into the file it resumed from by default).
+    #[arg(long, value_name = "FILE")]
+    state_file: Option<PathBuf>,
+    /// Put the object at the start configuration first even if the simulated controller
+    /// already holds it somewhere.
+    #[arg(long)]
+    place: bool,
+    /// Milliseconds added to every command's deadline.
+    #[arg(long, value_name = "MS", default_value_t = 1000)]
+    ack_timeout_ms: u64,
+    /// Milliseconds without a state report after which the controller counts as lost.
+    #[arg(long, value_name = "MS", default_value_t = 500)]
+    heartbeat_timeout_ms: u64,
+    /// Milliseconds to wait for the planner server and the controller.
+    #[arg(long, value_name = "MS", default_value_t = 5000)]
+    connect_timeout_ms: u64,
+    /// Print the outcome as JSON on stdout (progress stays on stderr).
+    #[arg(long)]
+    json: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Schedule(a) => schedule(a).map(|()| ExitCode::SUCCESS),
+        Command::Sim(a) => sim(a).map(|()| ExitCode::SUCCESS),
+        Command::Run(a) => run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("gripper-bridge: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn open_graph(path: &Path) -> Result<Graph> {
+    Graph::open(path).with_context(|| format!("cannot open the graph file {}", path.display()))
+}
+
+fn model_of(graph: &Graph) -> Result<ObjectModel> {
+    ObjectModel::from_meta(&graph.meta().object).context("the graph's object is not a valid mesh")
+}
+
+/// The JSON document `schedule` prints (a struct, so that keys keep this order).
+#[derive(serde::Serialize)]
+struct ScheduleDoc<'a> {
+    from: u32,
+    to: u32,
+    graph_hash: String,
+    jaw_speed: f64,
+    pin_speed: f64,
+    approach_speed: f64,
+    path: &'a [u32],
+    steps: usize,
+    total_duration: f64,
+    commands: &'a [gripper_bridge::schedule::ScheduledCommand],
+}
+
+fn schedule(a: ScheduleArgs) -> Result<()> {
+    let graph = open_graph(&a.graph)?;
+    let mut searcher = Searcher::new(&graph);
+    let plan = searcher
+        .plan(a.from, a.to, a.max_steps)
+        .with_context(|| format!("no plan from {} to {}", a.from, a.to))?;
+    let gripper = &graph.meta().gripper;
+    let steps: Vec<PlanStep> = plan
+        .path
+        .iter()
+        .map(|&id| {
+            graph
+                .config(id)
+                .map(|r| PlanStep::from_record(id, r, gripper.jaw_max))
+                .with_context(|| format!("configuration {id} missing from the graph"))
+        })
+        .collect::<Result<_>>()?;
+    let s = build_schedule(&steps, gripper);
+    let out = ScheduleDoc {
+        from: a.from,
+        to: a.to,
+        graph_hash: format!("{:016x}", graph.graph_hash()),
+        jaw_speed: gripper.jaw_speed,
+        pin_speed: gripper.pin_speed,
+        approach_speed: gripper.approach_speed,
+        path: &s.path,
+        steps: s.steps,
+        total_duration: s.total_duration,
+        commands: &s.commands,
+    };
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}
+
+fn sim(a: SimArgs) -> Result<()> {
+    quiet_ipc_logs();
+    // The projection's 3x3 solves must not wake a thread pool.
+    faer::set_global_parallelism(faer::Par::Seq);
+    if !(a.time_scale.is_finite() && a.time_scale >= 0.0) {
+        bail!("--time-scale must be a finite number >= 0");
+    }
+    let (model, gripper) = match &a.graph {
+        Some(p) => {
+            let g = open_graph(p)?;
+            (model_of(&g)?, g.meta().gripper.clone())
+        }
+        None => (ObjectModel::new(Polyhedron::bundled()), Gripper::bundled()),
+    };
+    let mut opts = SimOptions::for_gripper(&gripper);
+    if let Some(h) = a.jaw_increment {
+        if !(h.is_finite() && h > 0.0) {
+            bail!("--jaw-increment must be a positive length");
+        }
+        opts.jaw_increment = h;
+    }
+    let mut faults = FaultPlan::default();
+    for spec in &a.faults {
+        faults
+            .faults
+            .push(FaultPlan::parse_one(spec).map_err(anyhow::Error::msg)?);
+    }
+    let log: Option<Box<dyn std::io::Write + Send>> = match &a.log {
+        Some(p) => Some(Box::new(
+            std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(p)
+                .with_context(|| format!("cannot open the log {}", p.display()))?,
+        )),
+        None => None,
+    };
+    let world = World::new(model, gripper, opts);
+    let core = SimCore::new(world, faults, log, a.time_scale);
+    let signals = SimSignals::default();
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, signals.shutdown.clone())
+            .context("cannot install signal handler")?;
+    }
+    signal_hook::flag::register(signal_hook::consts::SIGUSR1, signals.estop.clone())
+        .context("cannot install SIGUSR1 handler")?;
+    let popts = SimProcessOptions {
+        controller: a.controller.clone(),
+        time_scale: a.time_scale,
+        state_period: Duration::from_millis(a.state_period_ms.max(1)),
+    };
+    let stats = serve(core, &popts, &signals, &mut || {
+        eprintln!(
+            "gripper-bridge sim: controller `{}` ready (pid {}, time scale {})",
+            a.controller,
+            std::process::id(),
+            a.time_scale
+        );
+    })
+    .context("the simulated controller failed")?;
+    eprintln!(
+        "gripper-bridge sim: stopped ({} received, {} executed, {} refused)",
+        stats.received, stats.executed, stats.refused
+    );
+    let _ = signals.shutdown.load(Ordering::SeqCst);
+    Ok(())
+}
+
+fn run(a: RunArgs) -> Result<ExitCode> {
+    quiet_ipc_logs();
+    let timeout = Duration::from_millis(a.connect_timeout_ms);
+    let record = match &a.resume {
+        Some(p) => Some(
+            RunRecord::read(p)
+                .with_context(|| format!("cannot read the state file {}", p.display()))?,
+        ),
+        None => None,
+    };
+    let setup_start = Instant::now();
+    let mut client = PlannerClient::connect(&a.service, timeout)
+        .with_context(|| format!("cannot reach the planner server on `{}`", a.service))?;
+    let info = client
+        .info()
+        .context("the planner server did not answer Info")?;
+    let graph_path = match (&a.graph, &info.graph_path) {
+        (Some(p), _) => p.clone(),
+        (None, Some(p)) => p.clone(),
+        (None, None) => bail!("the server did not say which graph it serves; pass --graph FILE"),
+    };
+    let graph = open_graph(&graph_path)?;
+    if graph.graph_hash() != info.graph_hash {
+        bail!(
+            "{} (hash {:016x}) is not the graph the server serves (hash {:016x})",
+            graph_path.display(),
+            graph.graph_hash(),
+            info.graph_hash
+        );
+    }
+    let model = model_of(&graph)?;
+    let gripper = graph.meta().gripper.clone();
+    let controller = IpcController::connect(&a.controller, timeout)
+        .with_context(|| format!("cannot reach the controller `{}`", a.controller))?;
+    let opts = ExecOptions {
+        ack_timeout: Duration::from_millis(a.ack_timeout_ms),
+        heartbeat_timeout: Duration::from_millis(a.heartbeat_timeout_ms),
+        connect_timeout: timeout,
+        force_place: a.place,
+        ..ExecOptions::default()
+    };
+    let mut executor = Executor::new(controller, opts, Instant::now());
+    // The controller's first state report is part of connecting, not of the request.
+    if let Err(fault) = executor.prime() {
+        bail!("the controller `{}` does not report: {fault}", a.controller);
+    }
+    let setup_ms = setup_start.elapsed().as_secs_f64() * 1e3;
+
+    // The reference instant: the plan request.
+    let t0 = Instant::now();
+    let (from, to, plan, completed) = match &record {
+        Some(r) => {
+            if r.graph_hash != info.graph_hash {
+                bail!(
+                    "the state file's plan is from another graph (hash {:016x})",
+                    r.graph_hash
+                );
+            }
+            let steps = r
+                .path
+                .iter()
+                .map(|&id| {
+                    client
+                        .describe(id)
+                        .with_context(|| format!("cannot describe {id}"))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            (r.from, r.to, steps, r.completed_steps)
+        }
+        None => {
+            let (from, to) = match (a.from, a.to) {
+                (Some(f), Some(t)) => (f, t),
+                _ => bail!("--from and --to are required"),
+            };
+            let reply = client
+                .plan(from, Goal::Config(to), None)
+                .with_context(|| format!("no plan from {from} to {to}"))?;
+            (from, to, reply.configs, a.resume_from.unwrap_or(0))
+        }
+    };
+    let plan_us = t0.elapsed().as_secs_f64() * 1e6;
+    let path: Vec<u32> = plan.iter().map(|s| s.id).collect();
+    let ctx = PlanContext::new(plan, gripper, model);
+    if completed > ctx.steps() {
+        bail!(
+            "--resume-from {completed}: the plan has only {} steps",
+            ctx.steps()
+        );
+    }
+    let mut rec = RunRecord {
+        from,
+        to,
+        path: path.clone(),
+        graph_hash: info.graph_hash,
+        completed_steps: completed,
+        status: "running".into(),
+        failed_step: None,
+        reason: None,
+    };
+    // A resumed run keeps recording into the file it resumed from, unless told otherwise.
+    let state_file = a.state_file.clone().or_else(|| a.resume.clone());
+    let write_record = |rec: &RunRecord| -> Result<()> {
+        if let Some(p) = &state_file {
+            rec.write(p)
+                .with_context(|| format!("cannot write the state file {}", p.display()))?;
+        }
+        Ok(())
+    };
+    write_record(&rec)?;
+    eprintln!(
+        "plan {from} -> {to}: {} steps {:?}{}",
+        ctx.steps(),
+        path,
+        if completed > 0 {
+            format!(", resuming after step {completed}")
+        } else {
+            String::new()
+        }
+    );
+    executor.set_reference(t0);
+    let mut record_error = None;
+    let report = executor.run(&ctx, completed, &mut |e| match e {
+        Event::Placed(id) => eprintln!("  placed the object at configuration {id}"),
+        Event::StepStarted {
+            step,
+            total,
+            from,
+            to,
+        } => eprintln!("  step {step}/{total}: {from} -> {to} ..."),
+        Event::StepDone(s) => {
+            match s.pose_error {
+                Some(err) => eprintln!(
+                    "  step {}/{}: done in {:.1} ms, pose error {err:.2e}",
+                    s.step,
+                    ctx.steps(),
+                    s.elapsed_ms
+                ),
+                None => eprintln!("  step {}: done (pose not reported)", s.step),
+            }
+            rec.completed_steps = s.step;
+            if let Err(e) = write_record(&rec) {
+                record_error.get_or_insert(e);
+            }
+        }
+    });
+    match &report.failure {
+        None => rec.status = "succeeded".into(),
+        Some(f) => {
+            rec.status = "failed".into();
+            rec.failed_step = Some(f.step);
+            rec.reason = Some(f.fault.to_string());
+        }
+    }
+    rec.completed_steps = report.completed_steps;
+    write_record(&rec)?;
+    if let Some(e) = record_error {
+        return Err(e);
+    }
+    print_outcome(&a, &report, &path, from, to, setup_ms, plan_us)?;
+    Ok(if report.failure.is_none() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(3)
+    })
+}
+
+fn print_outcome(
+    a: &RunArgs,
+    report: &RunReport,
+    path: &[u32],
+    from: u32,
+    to: u32,
+    setup_ms: f64,
+    plan_us: f64,
+) -> Result<()> {
+    match &report.failure {
+        None => match report.final_pose {
+            Some(p) => eprintln!(
+                "success: object at configuration {to}'s pose (base {}, x {:.6}, y {:.6}, θ {:.6}), \
+                 error {:.2e} (tolerance {:.2e})",
+                p.base_face,
+                p.x,
+                p.y,
+                p.theta,
+                report.final_pose_error.unwrap_or(f64::NAN),
+                report.pose_tolerance
+            ),
+            None => eprintln!("success: {} steps done (the controller does not report the pose)", report.completed_steps),
+        },
+        Some(f) => {
+            eprintln!(
+                "FAILED at step {} of {}{}: {}",
+                f.step,
+                report.total_steps,
+                f.schedule_seq
+                    .filter(|s| *s != u32::MAX)
+                    .map(|s| format!(" (command {s}, phase {})", f.phase.unwrap_or(0)))
+                    .unwrap_or_default(),
+                f.fault
+            );
+            eprintln!(
+                "  safe state: nothing more sent; the controller holds jaw and pins. Resume with \
+                 --resume-from {} (or --resume STATE_FILE)",
+                f.completed_steps
+            );
+        }
+    }
+    if a.json {
+        let out = json!({
+            "outcome": if report.failure.is_none() { "success" } else { "failure" },
+            "from": from,
+            "to": to,
+            "path": path,
+            "setup_ms": setup_ms,
+            "plan_request_us": plan_us,
+            "request_to_first_command_us": report.first_command_us,
+            "report": report,
+        });
+        println!("{}", serde_json::to_string(&out)?);
+    }
+    Ok(())
+}

@@ -1,0 +1,594 @@
+//! The serving loop: one thread answering every client of the service from a mapped graph.
+//!
+//! The graph file is mapped and validated before the service is even opened, so a missing
+//! or corrupt file stops the server with the reason and nothing half-started is left
+//! behind. Requests are answered one at a time, in rounds over the waiting clients; a query
+//! takes microseconds (see `ecosystem-notes.md`), so a single thread keeps every answer
+//! exactly the library's and needs no locking around the graph swap on reload.
+//!
+//! Reload (a Reload request or SIGHUP) opens and validates the new file while the old one
+//! keeps serving; the swap happens between two requests, so no query is dropped or
+//! answered from a mix of graphs. A failed reload keeps the old graph.
+
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use iceoryx2::active_request::ActiveRequest;
+use iceoryx2::node::Node;
+use iceoryx2::prelude::*;
+use planner_core::graph_file::{Graph, GraphFileError};
+use planner_core::search::{PlanError, Searcher, Unreachable};
+use schemas::ipc::{
+    encode_version, Field, Goal, PlanStep, Pose, ReplyHeader, Request, Status, WireRequest,
+    MAX_REPLY_CONFIGS, PROTOCOL_VERSION,
+};
+use thiserror::Error;
+
+use crate::transport::{self, Backoff, BackoffPolicy, ServerPort};
+
+/// An accepted request awaiting its reply.
+type Active = ActiveRequest<ipc::Service, WireRequest, (), [PlanStep], ReplyHeader>;
+
+/// The version this server reports in every reply ([`encode_version`] of the crate
+/// version).
+pub fn server_version() -> u32 {
+    let part = |s: &str| s.parse::<u32>().unwrap_or(0);
+    encode_version(
+        part(env!("CARGO_PKG_VERSION_MAJOR")),
+        part(env!("CARGO_PKG_VERSION_MINOR")),
+        part(env!("CARGO_PKG_VERSION_PATCH")),
+    )
+}
+
+/// Why the server could not start (or had to stop).
+#[derive(Debug, Error)]
+pub enum ServerError {
+    /// The graph file is missing, unreadable or fails validation (the library's message
+    /// names the file).
+    #[error("cannot serve the graph: {source}")]
+    Graph {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        #[source]
+        source: GraphFileError,
+    },
+    /// iceoryx2 refused to set up the node, the service or the port.
+    #[error("cannot set up service `{service}`: {reason}")]
+    Ipc {
+        /// The service name.
+        service: String,
+        /// iceoryx2's reason.
+        reason: String,
+    },
+    /// Another live server already answers on this service; two would both answer every
+    /// request.
+    #[error("another planner server is already serving on `{0}`")]
+    AlreadyServing(String),
+}
+
+/// What to serve and where.
+#[derive(Clone, Debug)]
+pub struct ServerConfig {
+    /// The graph file.
+    pub graph: PathBuf,
+    /// The iceoryx2 service name.
+    pub service: String,
+}
+
+/// Flags set from outside the loop (signal handlers, tests).
+#[derive(Clone, Debug, Default)]
+pub struct ServerControl {
+    /// Set to stop serving; the loop finishes the request in hand and returns.
+    pub shutdown: Arc<AtomicBool>,
+    /// Set to reload the graph file between two requests (cleared by the server).
+    pub reload: Arc<AtomicBool>,
+}
+
+/// Counters reported when the server stops.
+#[derive(Clone, Debug, Default)]
+pub struct ServerStats {
+    /// Requests received.
+    pub requests: u64,
+    /// Replies with a status other than Ok.
+    pub error_replies: u64,
+    /// Replies that could not be sent (client gone, shared memory exhausted).
+    pub send_failures: u64,
+    /// Successful reloads.
+    pub reloads: u64,
+    /// Failed reloads.
+    pub failed_reloads: u64,
+    /// Dead nodes cleaned up (at start and while idle).
+    pub dead_nodes_cleaned: u64,
+}
+
+/// Opens and validates a graph file, with the path in the error.
+pub fn open_graph(path: &Path) -> Result<Graph, ServerError> {
+    Graph::open(path).map_err(|source| ServerError::Graph {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// A server ready to serve: graph mapped, node, service and port created.
+pub struct PlannerServer {
+    // Drop order matters: the port before the service before the node.
+    port: ServerPort,
+    service: transport::PlannerService,
+    node: Node<ipc::Service>,
+    graph: Graph,
+    config: ServerConfig,
+    stats: ServerStats,
+    /// Requests taken from the port and not yet answered.
+    queue: VecDeque<Active>,
+    /// Graphs served so far minus one (see [`ReplyHeader::generation`]).
+    generation: u64,
+}
+
+/// What ended one period of serving a graph.
+enum Outcome {
+    /// Shut down.
+    Shutdown,
+    /// A new graph was opened; serve it, then answer the Reload request (if any) from it.
+    Swap(Box<Graph>, Option<Active>),
+}
+
+impl PlannerServer {
+    /// Maps the graph, cleans up after dead nodes, and creates the service and server port.
+    pub fn start(mut config: ServerConfig) -> Result<PlannerServer, ServerError> {
+        // The graph first: a bad file must not leave a service behind.
+        let graph = open_graph(&config.graph)?;
+        // Absolute (symlinks kept, so a re-pointed link is followed on reload) because
+        // clients read the path from Info replies, from another working directory.
+        if let Ok(abs) = std::path::absolute(&config.graph) {
+            config.graph = abs;
+        }
+        let ipc_err = |reason: String| ServerError::Ipc {
+            service: config.service.clone(),
+            reason,
+        };
+        let name = transport::service_name(&config.service).map_err(ipc_err)?;
+        let node = transport::create_node("planner-server").map_err(ipc_err)?;
+        // A server killed with SIGKILL leaves its node and port registered; without this
+        // the restarted server could find the service full or corrupted.
+        let cleanup = node.try_cleanup_dead_nodes();
+        if cleanup.cleanups > 0 || cleanup.failed_cleanups > 0 {
+            tracing::info!(
+                cleaned = cleanup.cleanups,
+                failed = cleanup.failed_cleanups,
+                "removed resources of dead iceoryx2 nodes"
+            );
+        }
+        let service = transport::create_service(&node, &name)
+            .map_err(|e| ipc_err(format!("cannot open or create the service: {e:?}")))?;
+        if service.dynamic_config().number_of_servers() > 0 {
+            return Err(ServerError::AlreadyServing(config.service.clone()));
+        }
+        let port = transport::create_server_port(&service).map_err(ipc_err)?;
+        Ok(PlannerServer {
+            port,
+            service,
+            node,
+            graph,
+            config,
+            stats: ServerStats {
+                dead_nodes_cleaned: cleanup.cleanups,
+                ..ServerStats::default()
+            },
+            queue: VecDeque::new(),
+            generation: 0,
+        })
+    }
+
+    /// The graph currently served.
+    pub fn graph(&self) -> &Graph {
+        &self.graph
+    }
+
+    /// Serves until `control.shutdown` is set, then returns the counters. Dropping the
+    /// server afterwards releases the port, the service and the node.
+    pub fn run(mut self, control: &ServerControl) -> ServerStats {
+        loop {
+            let outcome = {
+                let mut ctx = Ctx::new(
+                    &self.graph,
+                    self.generation,
+                    &self.config.graph,
+                    &self.node,
+                    &mut self.stats,
+                );
+                ctx.serve(&self.port, control, &mut self.queue)
+            };
+            match outcome {
+                Outcome::Shutdown => break,
+                Outcome::Swap(graph, pending) => {
+                    self.graph = *graph;
+                    self.generation += 1;
+                    self.stats.reloads += 1;
+                    tracing::info!(
+                        configs = self.graph.num_configs(),
+                        edges = self.graph.num_edges(),
+                        hash = format_args!("{:016x}", self.graph.graph_hash()),
+                        "reloaded graph"
+                    );
+                    if let Some(active) = pending {
+                        let mut ctx = Ctx::new(
+                            &self.graph,
+                            self.generation,
+                            &self.config.graph,
+                            &self.node,
+                            &mut self.stats,
+                        );
+                        let wire = *active.payload();
+                        let mut header = ctx.header(&wire);
+                        header.set_text(&self.config.graph.to_string_lossy(), false);
+                        ctx.send(active, header, Status::Ok, 0, &[]);
+                    }
+                }
+            }
+        }
+        // Requests still queued at shutdown get no reply; their clients see the request
+        // closed (`ClientError::Dropped`) rather than waiting for the timeout.
+        self.queue.clear();
+        drop(self.port);
+        drop(self.service);
+        drop(self.node);
+        self.stats
+    }
+}
+
+/// Serving state for one graph: the searcher borrows the graph, so it lives exactly as long
+/// as one serving period.
+struct Ctx<'g> {
+    graph: &'g Graph,
+    generation: u64,
+    searcher: Searcher<'g>,
+    path: &'g Path,
+    node: &'g Node<ipc::Service>,
+    stats: &'g mut ServerStats,
+    jaw_max: f64,
+    num_faces: u32,
+    /// Length that weighs an angle difference against a position difference in Locate.
+    locate_scale: f64,
+    steps: Vec<PlanStep>,
+    version: u32,
+}
+
+/// How often the loop looks for dead clients (whose slots would otherwise stay taken).
+const CLEANUP_INTERVAL: Duration = Duration::from_secs(2);
+
+impl<'g> Ctx<'g> {
+    fn new(
+        graph: &'g Graph,
+        generation: u64,
+        path: &'g Path,
+        node: &'g Node<ipc::Service>,
+        stats: &'g mut ServerStats,
+    ) -> Ctx<'g> {
+        let meta = graph.meta();
+        Ctx {
+            graph,
+            generation,
+            searcher: Searcher::new(graph),
+            path,
+            node,
+            stats,
+            jaw_max: meta.gripper.jaw_max,
+            num_faces: meta.object.faces.len() as u32,
+            // The library's convention: half the object's size.
+            locate_scale: 0.5 * object_size(&meta.object.vertices),
+            steps: Vec::with_capacity(MAX_REPLY_CONFIGS),
+            version: server_version(),
+        }
+    }
+
+    /// Serves from `queue` and the port until shutdown or a graph swap.
+    ///
+    /// iceoryx2's `receive` scans the client connections in a fixed order, so a server
+    /// that takes one request at a time serves low-numbered clients first and can starve
+    /// the others under load. Taking every waiting request into `queue` and answering the
+    /// batch in order serves each waiting client once per round. The queue outlives a
+    /// graph swap, so requests that arrived with a Reload are answered from the new graph.
+    fn serve(
+        &mut self,
+        port: &ServerPort,
+        control: &ServerControl,
+        queue: &mut VecDeque<Active>,
+    ) -> Outcome {
+        let mut backoff = Backoff::new(BackoffPolicy::SERVER);
+        let mut last_cleanup = Instant::now();
+        let mut last_receive_error: Option<Instant> = None;
+        loop {
+            while let Some(active) = queue.pop_front() {
+                if let Some(outcome) = self.handle(active) {
+                    return outcome;
+                }
+            }
+            if control.shutdown.load(Ordering::Relaxed) {
+                return Outcome::Shutdown;
+            }
+            if control.reload.swap(false, Ordering::Relaxed) {
+                if let Ok(graph) = self.try_reload() {
+                    return Outcome::Swap(Box::new(graph), None);
+                }
+            }
+            let mut receive_failed = false;
+            loop {
+                match port.receive() {
+                    Ok(Some(active)) => queue.push_back(active),
+                    Ok(None) => break,
+                    Err(e) => {
+                        // A broken connection to one client must not stop the others; log
+                        // at most once a second so a persistent fault cannot flood the log.
+                        if last_receive_error.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
+                            tracing::warn!(error = ?e, "receiving a request failed");
+                            last_receive_error = Some(Instant::now());
+                        }
+                        receive_failed = true;
+                        break;
+                    }
+                }
+            }
+            // Dead-client cleanup touches the file system: while idle (not with requests
+            // waiting), or when a connection fails (most likely to a client that died).
+            let idle = queue.is_empty() && backoff.idle_for() > Duration::from_millis(100);
+            if last_cleanup.elapsed() > CLEANUP_INTERVAL && (receive_failed || idle) {
+                let c = self.node.try_cleanup_dead_nodes();
+                self.stats.dead_nodes_cleaned += c.cleanups;
+                if c.cleanups > 0 {
+                    tracing::info!(cleaned = c.cleanups, "removed dead iceoryx2 nodes");
+                }
+                last_cleanup = Instant::now();
+            }
+            if queue.is_empty() {
+                backoff.idle();
+            } else {
+                backoff.reset();
+            }
+        }
+    }
+
+    fn try_reload(&mut self) -> Result<Graph, String> {
+        match Graph::open(self.path) {
+            Ok(graph) => Ok(graph),
+            Err(e) => {
+                self.stats.failed_reloads += 1;
+                let reason = format!("reload failed: {e}");
+                tracing::warn!("{reason}; still serving the old graph");
+                Err(reason)
+            }
+        }
+    }
+
+    /// The reply header every answer starts from: identity of the request and of the graph.
+    fn header(&self, wire: &WireRequest) -> ReplyHeader {
+        ReplyHeader {
+            version: PROTOCOL_VERSION,
+            request_id: wire.request_id,
+            kind: wire.kind,
+            server_version: self.version,
+            graph_hash: self.graph.graph_hash(),
+            num_configs: self.graph.num_configs() as u64,
+            num_edges: self.graph.num_edges() as u64,
+            generation: self.generation,
+            ..ReplyHeader::default()
+        }
+    }
+
+    /// Answers one request; returns an outcome when the request ends this serving period.
+    fn handle(&mut self, active: Active) -> Option<Outcome> {
+        self.stats.requests += 1;
+        // Copy out of shared memory first, so that every check sees the same values.
+        let wire = *active.payload();
+        let header = self.header(&wire);
+        let request = match wire.decode() {
+            Ok(r) => r,
+            Err(e) => {
+                self.error(active, header, e.status(), e.detail());
+                return None;
+            }
+        };
+        match request {
+            Request::Plan {
+                start,
+                goal,
+                max_steps,
+                offset,
+            } => self.plan(active, header, start, goal, max_steps, offset),
+            Request::Describe { id } => match self.graph.config(id) {
+                Some(rec) => {
+                    let step = PlanStep::from_record(id, rec, self.jaw_max);
+                    self.send(active, header, Status::Ok, 0, &[step]);
+                }
+                None => self.error(active, header, Status::UnknownConfig, id),
+            },
+            Request::Locate { pose } => match self.locate(&pose) {
+                Ok(id) => match self.graph.config(id) {
+                    Some(rec) => {
+                        let step = PlanStep::from_record(id, rec, self.jaw_max);
+                        self.send(active, header, Status::Ok, 0, &[step]);
+                    }
+                    None => self.error(active, header, Status::Internal, id),
+                },
+                Err((status, detail)) => self.error(active, header, status, detail),
+            },
+            Request::Info => {
+                let mut header = header;
+                header.set_text(&self.path.to_string_lossy(), false);
+                self.send(active, header, Status::Ok, 0, &[]);
+            }
+            Request::Reload => match self.try_reload() {
+                Ok(graph) => return Some(Outcome::Swap(Box::new(graph), Some(active))),
+                Err(reason) => {
+                    let mut header = header;
+                    header.set_text(&reason, true);
+                    self.error(active, header, Status::ReloadFailed, 0);
+                }
+            },
+        }
+        None
+    }
+
+    /// The nearest configuration to a pose, or the error reply's status and detail.
+    fn locate(&self, pose: &Pose) -> Result<u32, (Status, u32)> {
+        if pose.base_face >= self.num_faces {
+            return Err((Status::BadField, Field::BaseFace as u32));
+        }
+        self.searcher
+            .nearest(
+                pose.base_face,
+                pose.x,
+                pose.y,
+                pose.theta,
+                self.locate_scale,
+            )
+            .ok_or((Status::NoConfigNearPose, pose.base_face))
+    }
+
+    fn plan(
+        &mut self,
+        active: Active,
+        header: ReplyHeader,
+        start: u32,
+        goal: Goal,
+        limit: u32,
+        offset: u32,
+    ) {
+        let goal_id = match goal {
+            Goal::Config(id) => id,
+            Goal::Pose(pose) => match self.locate(&pose) {
+                Ok(id) => id,
+                Err((status, detail)) => return self.error(active, header, status, detail),
+            },
+        };
+        // u32::MAX is the protocol's "no limit"; the library may search differently
+        // without one, and answers must equal what it says for the same question.
+        let max_steps = (limit != u32::MAX).then_some(limit);
+        // A later part of a long answer is computed afresh: the search is deterministic,
+        // and keeping answers around for clients that may never come back is not worth it.
+        match self.searcher.plan(start, goal_id, max_steps) {
+            Ok(plan) => {
+                let total = plan.path.len();
+                let first = offset as usize;
+                if first >= total {
+                    return self.error(active, header, Status::BadField, Field::Offset as u32);
+                }
+                let window = &plan.path[first..total.min(first + MAX_REPLY_CONFIGS)];
+                self.steps.clear();
+                for &id in window {
+                    match self.graph.config(id) {
+                        Some(rec) => self
+                            .steps
+                            .push(PlanStep::from_record(id, rec, self.jaw_max)),
+                        // The library returned an id its own graph does not have.
+                        None => return self.error(active, header, Status::Internal, id),
+                    }
+                }
+                let mut header = header;
+                header.total = total as u32;
+                header.offset = offset;
+                let steps = std::mem::take(&mut self.steps);
+                self.send(active, header, Status::Ok, (total - 1) as u32, &steps);
+                self.steps = steps;
+            }
+            Err(e) => {
+                let (status, detail) = plan_error_status(&e, limit);
+                self.error(active, header, status, detail);
+            }
+        }
+    }
+
+    fn error(&mut self, active: Active, header: ReplyHeader, status: Status, detail: u32) {
+        self.stats.error_replies += 1;
+        self.send(active, header, status, detail, &[]);
+    }
+
+    /// Sends a reply whose payload is `steps`. A plan's reply has `total` and `offset` set
+    /// by the caller; any other reply is whole: `total` is the payload's length.
+    fn send(
+        &mut self,
+        active: Active,
+        mut header: ReplyHeader,
+        status: Status,
+        detail_or_steps: u32,
+        steps: &[PlanStep],
+    ) {
+        header.status = status as u32;
+        if status == Status::Ok {
+            header.steps = detail_or_steps;
+        } else {
+            header.detail = detail_or_steps;
+        }
+        if header.total == 0 {
+            header.total = steps.len() as u32;
+        }
+        // A client that gave up (timeout, crash) has nothing to deliver to.
+        if !active.is_connected() {
+            return;
+        }
+        let result = active.loan_slice_uninit(steps.len()).map(|mut reply| {
+            *reply.user_header_mut() = header;
+            reply.write_from_slice(steps).send()
+        });
+        let failure = match result {
+            Ok(Ok(())) => return,
+            Ok(Err(e)) => format!("{e:?}"),
+            Err(loan) => {
+                // Out of reply memory: still tell the client, without the payload.
+                let mut h = header;
+                h.status = Status::Internal as u32;
+                h.steps = 0;
+                h.total = 0;
+                h.offset = 0;
+                if let Ok(mut reply) = active.loan_slice_uninit(0) {
+                    *reply.user_header_mut() = h;
+                    let _ = reply.write_from_slice(&[]).send();
+                }
+                format!("{loan:?}")
+            }
+        };
+        tracing::debug!(failure, "reply not delivered");
+        self.stats.send_failures += 1;
+    }
+}
+
+/// The reply status and detail for a library error (`limit` is the request's step limit,
+/// `u32::MAX` for none).
+pub fn plan_error_status(e: &PlanError, limit: u32) -> (Status, u32) {
+    match e {
+        PlanError::UnknownConfig { id, .. } => (Status::UnknownConfig, *id),
+        PlanError::Unreachable(Unreachable::OtherBaseFace) => (Status::UnreachableOtherBaseFace, 0),
+        PlanError::Unreachable(Unreachable::OtherComponent) => {
+            (Status::UnreachableOtherComponent, 0)
+        }
+        PlanError::Unreachable(Unreachable::NotReachable) => (Status::NotReachable, 0),
+        PlanError::StepLimit { .. } => (Status::StepLimitExceeded, limit),
+    }
+}
+
+/// The diagonal of the bounding box of the object's vertices (1 for an empty object).
+fn object_size(vertices: &[[f64; 3]]) -> f64 {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for v in vertices {
+        for k in 0..3 {
+            lo[k] = lo[k].min(v[k]);
+            hi[k] = hi[k].max(v[k]);
+        }
+    }
+    let d: f64 = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
+    if d.is_finite() && d > 0.0 {
+        d
+    } else {
+        1.0
+    }
+}
+
+/// Starts a server on `config` and serves until `control.shutdown` is set.
+pub fn serve(config: ServerConfig, control: &ServerControl) -> Result<ServerStats, ServerError> {
+    let server = PlannerServer::start(config)?;
+    Ok(server.run(control))
+}
