@@ -8,19 +8,21 @@
 //! * [`loadtest`]: the load-test harness measuring the planner against the echo baseline.
 //! * [`transport`]: what the server, the echo service and the clients must agree on
 //!   (service limits, port types, the polling backoff).
-//! * [`cli_serve`], [`cli_query`], [`cli_loadtest`]: the `planner serve`, `planner query`
-//!   and `planner loadtest` subcommands.
+//! * [`render`]: SVG pictures of configurations, ICS regions, plans and the graph.
+//! * [`cli_build`], [`cli_serve`], [`cli_query`], [`cli_loadtest`], [`cli_render`],
+//!   [`cli_demo`]: the `planner` subcommands (build/export/plan, serve, query, loadtest,
+//!   render, demo).
 
-pub mod cli_demo; // TEMP(render): lead to keep or re-add
 pub mod cli_build;
+pub mod cli_demo;
 pub mod cli_loadtest;
-pub mod cli_render; // TEMP(render)
-pub mod render; // TEMP(render)
 pub mod cli_query;
+pub mod cli_render;
 pub mod cli_serve;
 pub mod client;
 pub mod echo;
 pub mod loadtest;
+pub mod render;
 pub mod server;
 pub mod transport;
 

@@ -2,11 +2,8 @@
 
 use clap::{Parser, Subcommand};
 
-// --- server subcommands ---
-// Owned by the planner-server engineer until the lead takes main.rs over; the lead adds
-// build/export/plan/render/demo to `Command`.
 use planner_server::{cli_build, cli_loadtest, cli_query, cli_serve};
-use planner_server::{cli_demo, cli_render}; // TEMP(render)
+use planner_server::{cli_demo, cli_render};
 
 /// In-hand manipulation planner for a reconfigurable gripper.
 #[derive(Parser, Debug)]
@@ -31,9 +28,9 @@ enum Command {
     /// Load-test a running server against the raw IPC echo baseline.
     Loadtest(cli_loadtest::LoadtestArgs),
     /// Draw a configuration, its ICS region, a plan or the graph as SVG.
-    Render(cli_render::RenderArgs), // TEMP(render)
+    Render(cli_render::RenderArgs),
     /// Build the default graph, serve it, plan, execute on the simulator and draw it.
-    Demo(cli_demo::DemoArgs), // TEMP(render)
+    Demo(cli_demo::DemoArgs),
 }
 
 fn main() {
@@ -45,8 +42,8 @@ fn main() {
         Command::Serve(args) => cli_serve::run(args),
         Command::Query(args) => cli_query::run(args),
         Command::Loadtest(args) => cli_loadtest::run(args),
-        Command::Render(args) => cli_render::run(&args), // TEMP(render)
-        Command::Demo(args) => cli_demo::run(&args), // TEMP(render)
+        Command::Render(args) => cli_render::run(&args),
+        Command::Demo(args) => cli_demo::run(&args),
     };
     // `{:#}` prints the whole cause chain on one line, without the backtrace that
     // returning the error from main would add under RUST_BACKTRACE.
@@ -55,4 +52,3 @@ fn main() {
         std::process::exit(1);
     }
 }
-// --- end server subcommands ---
