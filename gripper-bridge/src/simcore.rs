@@ -392,7 +392,7 @@ impl SimCore {
         a.compute_us = job.compute_us;
         a.motion_us = motion_us;
         if estopped {
-            a.set_text("emergency stop: motion halted, jaw and pins held");
+            a.set_text("motion halted, jaw and pins held");
         }
         self.last_ack = Some(a);
         let c = job.command;
