@@ -4,7 +4,7 @@
 mod common;
 
 use common::gripper;
-use nalgebra::{Matrix3, Point3, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use planner_core::dominance::{brute_force_edges, dominance_edges, edge_sites};
 use planner_core::grasp::enumerate;
 use planner_core::{ConfigRecord, Gripper, Polyhedron};
@@ -92,41 +92,12 @@ fn default_graph_dominance_equals_brute_force() {
     assert!(check_graph(&Polyhedron::bundled(), &Gripper::bundled(), "default") > 1_000_000);
 }
 
-fn random_hull(rng: &mut rand::rngs::StdRng, n: usize, radius: f64) -> Option<Polyhedron> {
-    let pts: Vec<Point3<f64>> = (0..n)
-        .map(|_| {
-            let v = Vector3::new(
-                rng.gen::<f64>() - 0.5,
-                rng.gen::<f64>() - 0.5,
-                rng.gen::<f64>() - 0.5,
-            );
-            Point3::from(v.normalize() * radius * rng.gen_range(0.8..1.0))
-        })
-        .collect();
-    let mut tris = Vec::new();
-    for i in 0..n {
-        for j in i + 1..n {
-            for k in j + 1..n {
-                let nrm = (pts[j] - pts[i]).cross(&(pts[k] - pts[i]));
-                let side: Vec<f64> = pts.iter().map(|p| nrm.dot(&(p - pts[i]))).collect();
-                let eps = 1e-9 * nrm.norm();
-                if side.iter().all(|&s| s <= eps) {
-                    tris.push(vec![i, j, k]);
-                } else if side.iter().all(|&s| s >= -eps) {
-                    tris.push(vec![i, k, j]);
-                }
-            }
-        }
-    }
-    Polyhedron::from_polygons(pts, tris, "hull").ok()
-}
-
 proptest! {
     #![proptest_config(ProptestConfig { cases: 12, failure_persistence: None, rng_seed: proptest::test_runner::RngSeed::Fixed(77), ..ProptestConfig::default() })]
     #[test]
     fn random_hulls_and_grippers(seed in 0u64..1_000_000, n in 5usize..9, grid in 3u32..6, pitch in 7.0f64..14.0, step in 2.0f64..5.0, ext in 8u32..24) {
         let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-        if let Some(poly) = random_hull(&mut rng, n, 18.0) {
+        if let Some(poly) = common::random_hull(&mut rng, n, 18.0) {
             let mut g = gripper(grid, pitch, ext);
             g.height_step = step;
             check_graph(&poly, &g, &format!("hull {seed}/{n} grid {grid} pitch {pitch:.2} step {step:.2} ext {ext}"));

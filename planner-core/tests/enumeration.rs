@@ -71,39 +71,8 @@ fn triangular_frustum() -> Polyhedron {
     Polyhedron::from_polygons(v, polys, "triangular frustum").expect("valid frustum")
 }
 
-/// The convex hull of `pts` (in general position), by brute force over triples.
-fn hull(pts: &[Point3<f64>]) -> Option<Polyhedron> {
-    let mut tris = Vec::new();
-    for i in 0..pts.len() {
-        for j in i + 1..pts.len() {
-            for k in j + 1..pts.len() {
-                let n = (pts[j] - pts[i]).cross(&(pts[k] - pts[i]));
-                let side: Vec<f64> = pts.iter().map(|p| n.dot(&(p - pts[i]))).collect();
-                let eps = 1e-9 * n.norm();
-                if side.iter().all(|&s| s <= eps) {
-                    tris.push(vec![i, j, k]);
-                } else if side.iter().all(|&s| s >= -eps) {
-                    tris.push(vec![i, k, j]);
-                }
-            }
-        }
-    }
-    Polyhedron::from_polygons(pts.to_vec(), tris, "hull").ok()
-}
-
 fn random_hull(seed: u64, n: usize, radius: f64) -> Option<Polyhedron> {
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    let pts: Vec<Point3<f64>> = (0..n)
-        .map(|_| {
-            let v = Vector3::new(
-                rng.gen::<f64>() - 0.5,
-                rng.gen::<f64>() - 0.5,
-                rng.gen::<f64>() - 0.5,
-            );
-            Point3::from(v.normalize() * radius * rng.gen_range(0.8..1.0))
-        })
-        .collect();
-    hull(&pts)
+    common::random_hull(&mut rand::rngs::StdRng::seed_from_u64(seed), n, radius)
 }
 
 fn key_of(c: &ConfigRecord) -> Key {

@@ -5,6 +5,7 @@
 
 use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
 use planner_core::{Gripper, Polyhedron};
+use rand::Rng;
 use std::collections::BTreeMap;
 
 /// A configuration's identity: base face and the sorted (face, q, r, k) contacts.
@@ -377,4 +378,35 @@ pub fn gripper(grid: u32, pitch: f64, max_extension: u32) -> Gripper {
         pin_speed: 10.0,
         approach_speed: 2.0,
     }
+}
+
+/// The convex hull of random points near a sphere of `radius`, faces found by brute force
+/// over triples (points in general position).
+pub fn random_hull(rng: &mut rand::rngs::StdRng, n: usize, radius: f64) -> Option<Polyhedron> {
+    let pts: Vec<Point3<f64>> = (0..n)
+        .map(|_| {
+            let v = Vector3::new(
+                rng.gen::<f64>() - 0.5,
+                rng.gen::<f64>() - 0.5,
+                rng.gen::<f64>() - 0.5,
+            );
+            Point3::from(v.normalize() * radius * rng.gen_range(0.8..1.0))
+        })
+        .collect();
+    let mut tris = Vec::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            for k in j + 1..n {
+                let nrm = (pts[j] - pts[i]).cross(&(pts[k] - pts[i]));
+                let side: Vec<f64> = pts.iter().map(|p| nrm.dot(&(p - pts[i]))).collect();
+                let eps = 1e-9 * nrm.norm();
+                if side.iter().all(|&s| s <= eps) {
+                    tris.push(vec![i, j, k]);
+                } else if side.iter().all(|&s| s >= -eps) {
+                    tris.push(vec![i, k, j]);
+                }
+            }
+        }
+    }
+    Polyhedron::from_polygons(pts, tris, "hull").ok()
 }
