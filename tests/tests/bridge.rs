@@ -42,31 +42,6 @@ fn serial() -> MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-fn bin(name: &str, env: &str) -> PathBuf {
-    if let Some(p) = std::env::var_os(env) {
-        return PathBuf::from(p);
-    }
-    let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe
-        .parent()
-        .and_then(Path::parent)
-        .expect("test executable lives in target/<profile>/deps");
-    let p = dir.join(name);
-    assert!(
-        p.is_file(),
-        "{} not found: cargo build --release -p planner-server -p gripper-bridge (or set {env})",
-        p.display()
-    );
-    p
-}
-
-fn unique(tag: &str) -> String {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos());
-    format!("e2e-bridge/{tag}/{}-{nanos}", std::process::id())
-}
-
 /// A child process, killed (SIGKILL) and reaped when dropped.
 struct Proc {
     child: Option<Child>,
@@ -734,4 +709,12 @@ fn an_operator_estop_mid_motion_halts_the_run_in_place() {
             .any(|l| l["action"] == "estopped" && sched(l) == at),
         "{log:?}"
     );
+}
+
+fn bin(name: &str, env: &str) -> PathBuf {
+    e2e_tests::release_bin(name, env)
+}
+
+fn unique(tag: &str) -> String {
+    e2e_tests::unique_service("e2e-bridge", tag)
 }

@@ -29,31 +29,6 @@ fn serial() -> MutexGuard<'static, ()> {
 /// The demo must finish well within this (it takes seconds on the CI machine).
 const DEMO_TIMEOUT: Duration = Duration::from_secs(240);
 
-fn planner_bin() -> PathBuf {
-    if let Some(p) = std::env::var_os("PLANNER_BIN") {
-        return PathBuf::from(p);
-    }
-    let exe = std::env::current_exe().expect("test executable path");
-    let profile_dir = exe
-        .parent()
-        .and_then(Path::parent)
-        .expect("test executable lives in target/<profile>/deps");
-    let bin = profile_dir.join("planner");
-    assert!(
-        bin.is_file(),
-        "{} not found: build it first (cargo build --release --workspace --bins) or set PLANNER_BIN",
-        bin.display()
-    );
-    bin
-}
-
-fn unique_service(tag: &str) -> String {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos());
-    format!("e2e/{tag}/{}-{nanos}", std::process::id())
-}
-
 /// A running demo: its stdout lines arrive on a channel (so that a test can react to a
 /// stage starting), its stderr is collected; killed and reaped if the test panics.
 struct Demo {
@@ -275,4 +250,12 @@ fn an_interrupted_demo_leaves_nothing_behind() {
     assert!(interrupted_at.elapsed() < Duration::from_secs(20));
     let out_s = out.display().to_string();
     assert_nothing_left(&[&out_s, &service]);
+}
+
+fn planner_bin() -> PathBuf {
+    e2e_tests::release_bin("planner", "PLANNER_BIN")
+}
+
+fn unique_service(tag: &str) -> String {
+    e2e_tests::unique_service("e2e", tag)
 }

@@ -43,32 +43,6 @@ fn serial() -> MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-fn planner_bin() -> PathBuf {
-    if let Some(p) = std::env::var_os("PLANNER_BIN") {
-        return PathBuf::from(p);
-    }
-    let exe = std::env::current_exe().expect("test executable path");
-    // target/<profile>/deps/server-<hash> -> target/<profile>/planner
-    let profile_dir = exe
-        .parent()
-        .and_then(Path::parent)
-        .expect("test executable lives in target/<profile>/deps");
-    let bin = profile_dir.join("planner");
-    assert!(
-        bin.is_file(),
-        "{} not found: build it first (cargo build --release -p planner-server) or set PLANNER_BIN",
-        bin.display()
-    );
-    bin
-}
-
-fn unique_service(tag: &str) -> String {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos());
-    format!("e2e/{tag}/{}-{nanos}", std::process::id())
-}
-
 /// A child process that is killed (SIGKILL) and reaped when dropped.
 struct Proc {
     child: Option<Child>,
@@ -1117,4 +1091,12 @@ fn write_benchmark_graph() {
     };
     let summary = write_graph(Path::new(&out), &data).expect("write");
     eprintln!("{summary:?}");
+}
+
+fn planner_bin() -> PathBuf {
+    e2e_tests::release_bin("planner", "PLANNER_BIN")
+}
+
+fn unique_service(tag: &str) -> String {
+    e2e_tests::unique_service("e2e", tag)
 }
