@@ -1,5 +1,6 @@
 //! Path-query latency in process on a graph file: p50/p99/p99.9 for random reachable
-//! pairs and for uniformly random pairs.
+//! pairs and for uniformly random pairs, answered from the distance labels and by
+//! bidirectional search, in the same run (same pairs, same order).
 //!
 //! `cargo bench -p planner-core --bench search -- [GRAPH_FILE]` (default: builds the
 //! bundled default graph into a temporary file first).
@@ -50,10 +51,11 @@ fn main() {
     let open_fast_ms = t.elapsed().as_secs_f64() * 1e3;
     drop(fast);
     println!(
-        "graph {}: {} configurations, {} edges; open {:.2} ms (all checks), {:.3} ms (bounds only)",
+        "graph {}: {} configurations, {} edges, {} label entries; open {:.2} ms (all checks), {:.3} ms (bounds only)",
         path.display(),
         graph.num_configs(),
         graph.num_edges(),
+        graph.num_label_entries(),
         open_ms,
         open_fast_ms
     );
@@ -71,24 +73,32 @@ fn main() {
     let uniform: Vec<(u32, u32)> = (0..20_000)
         .map(|_| (rng.gen_range(0..n), rng.gen_range(0..n)))
         .collect();
-    for (name, pairs) in [("reachable", &reachable), ("uniform", &uniform)] {
-        let mut times = Vec::with_capacity(pairs.len());
-        let mut found = 0usize;
-        let mut steps = 0usize;
-        for &(a, b) in pairs.iter() {
-            let t = Instant::now();
-            let r = searcher.plan(a, b, None);
-            times.push(t.elapsed().as_secs_f64() * 1e6);
-            if let Ok(p) = r {
-                found += 1;
-                steps += p.steps();
+    let ways: &[(&str, bool)] = if graph.has_labels() {
+        &[("labels", true), ("search", false)]
+    } else {
+        &[("search", false)]
+    };
+    for &(way, labels) in ways {
+        searcher.set_use_labels(labels);
+        for (name, pairs) in [("reachable", &reachable), ("uniform", &uniform)] {
+            let mut times = Vec::with_capacity(pairs.len());
+            let mut found = 0usize;
+            let mut steps = 0usize;
+            for &(a, b) in pairs.iter() {
+                let t = Instant::now();
+                let r = searcher.plan(a, b, None);
+                times.push(t.elapsed().as_secs_f64() * 1e6);
+                if let Ok(p) = r {
+                    found += 1;
+                    steps += p.steps();
+                }
             }
-        }
-        times.sort_by(f64::total_cmp);
-        println!(
-            "{name:>9} pairs: {} queries, {} with a plan (mean {:.1} steps); p50 {:.2} µs, p99 {:.2} µs, p99.9 {:.2} µs, max {:.1} µs",
+            times.sort_by(f64::total_cmp);
+            println!(
+            "{way:>6} {name:>9} pairs: {} queries, {} with a plan (mean {:.1} steps); p50 {:.2} µs, p99 {:.2} µs, p99.9 {:.2} µs, max {:.1} µs",
             pairs.len(), found, steps as f64 / found.max(1) as f64,
             percentile(&times, 0.5), percentile(&times, 0.99), percentile(&times, 0.999), times[times.len() - 1]
         );
+        }
     }
 }

@@ -16,6 +16,8 @@
 //!   contain.
 
 use crate::gripper::Gripper;
+use crate::labels::{self, Adjacency, LabelView, Labels, LabelsSkipped, BYTES_PER_ENTRY};
+use crate::progress::{Progress, Quiet};
 use bytemuck::{Pod, Zeroable};
 use schemas::ConfigRecord;
 use serde::{Deserialize, Serialize};
@@ -75,7 +77,7 @@ pub struct GraphData<'a> {
 pub const MAGIC: [u8; 8] = *b"\x89IHMG\r\n\x1a";
 
 /// The format version this build writes and the only one it reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Every section starts at a multiple of this many bytes: more than any element's
 /// alignment, so typed views over the map are always aligned, and a cache line, so that
@@ -85,11 +87,14 @@ pub const SECTION_ALIGN: usize = 64;
 /// Default size budget for the transitive-closure bitsets (see [`WriteOptions`]).
 pub const DEFAULT_CLOSURE_BUDGET: u64 = 64 << 20;
 
+/// Default [`WriteOptions::label_budget_bytes`]: 1 GiB of distance labels.
+pub const DEFAULT_LABEL_BUDGET: u64 = 1 << 30;
+
 /// Written in the writer's byte order; a reader of the other order sees it swapped.
 const BYTE_ORDER_MARK: u32 = 0x0102_0304;
 const HEADER_LEN: usize = 128;
 const ENTRY_LEN: usize = 32;
-const SECTION_COUNT: usize = 11;
+const SECTION_COUNT: usize = 14;
 const TABLE_END: usize = HEADER_LEN + SECTION_COUNT * ENTRY_LEN;
 /// Byte range of `header_checksum` inside the header (zeroed while hashing).
 const HEADER_CHECKSUM_AT: Range<usize> = 24..32;
@@ -186,7 +191,7 @@ impl WccInfo {
     }
 }
 
-/// The sections of a version-1 file, in the order the writer lays them out.
+/// The sections of a version-2 file, in the order the writer lays them out.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Kind {
     Meta,
@@ -200,6 +205,9 @@ enum Kind {
     SccInfo,
     WccInfo,
     Closure,
+    LabelOffsets,
+    LabelEntries,
+    LabelParents,
 }
 
 impl Kind {
@@ -215,6 +223,9 @@ impl Kind {
         Kind::SccInfo,
         Kind::WccInfo,
         Kind::Closure,
+        Kind::LabelOffsets,
+        Kind::LabelEntries,
+        Kind::LabelParents,
     ];
 
     /// The code stored in the table; 0 is never used so an all-zero entry is invalid.
@@ -244,6 +255,9 @@ impl Kind {
             Kind::SccInfo => "scc_info",
             Kind::WccInfo => "wcc_info",
             Kind::Closure => "closure",
+            Kind::LabelOffsets => "label_offsets",
+            Kind::LabelEntries => "label_entries",
+            Kind::LabelParents => "label_parents",
         }
     }
 }
@@ -398,12 +412,17 @@ pub struct WriteOptions {
     /// are given bitsets in id order while they fit, the others fall back to interval
     /// labels plus the (pruned) search itself. Default [`DEFAULT_CLOSURE_BUDGET`].
     pub closure_budget_bytes: u64,
+    /// Most bytes the distance labels ([`crate::labels`]) may take, 8 per entry; `0`
+    /// writes none. Labels that outgrow it are dropped whole (the file then has none,
+    /// and plans are found by search), never cut. Default [`DEFAULT_LABEL_BUDGET`].
+    pub label_budget_bytes: u64,
 }
 
 impl Default for WriteOptions {
     fn default() -> Self {
         WriteOptions {
             closure_budget_bytes: DEFAULT_CLOSURE_BUDGET,
+            label_budget_bytes: DEFAULT_LABEL_BUDGET,
         }
     }
 }
@@ -427,6 +446,14 @@ pub struct WriteSummary {
     pub closure_bytes: u64,
     /// Weakly connected components left without closure bitsets by the budget.
     pub wccs_without_closure: u64,
+    /// Distance-label entries written (both directions; 0 without labels).
+    pub label_entries: u64,
+    /// Bytes of the three label sections.
+    pub label_bytes: u64,
+    /// Why the file has no distance labels, if it has none.
+    pub labels_skipped: Option<LabelsSkipped>,
+    /// Time spent building the labels, in milliseconds.
+    pub label_millis: u64,
 }
 
 /// Writes a graph file with the default [`WriteOptions`]. See [`write_graph_with`].
@@ -450,12 +477,27 @@ pub fn write_graph(path: &Path, data: &GraphData) -> Result<WriteSummary, GraphF
 ///
 /// Cost: O(n + m) for the CSR and components, O(m log m) for the condensation, and
 /// O(Σ edges × row words) for the closure bitsets, whose size [`WriteOptions`] bounds.
+///
+/// The distance labels cost far more than the rest: about 10 s and 120 MB for the
+/// default graph (`docs/graph-format.md`); [`WriteOptions::label_budget_bytes`] bounds
+/// them and [`write_graph_with_progress`] reports on them.
 pub fn write_graph_with(
     path: &Path,
     data: &GraphData,
     opts: &WriteOptions,
 ) -> Result<WriteSummary, GraphFileError> {
-    write_impl(path, data, opts, &mut |_| Ok(()))
+    write_graph_with_progress(path, data, opts, &Quiet)
+}
+
+/// [`write_graph_with`], telling `progress` how the distance labels are coming on (one
+/// stage, "distance labels", counted in hubs).
+pub fn write_graph_with_progress(
+    path: &Path,
+    data: &GraphData,
+    opts: &WriteOptions,
+    progress: &dyn Progress,
+) -> Result<WriteSummary, GraphFileError> {
+    write_impl(path, data, opts, progress, &mut |_| Ok(()))
 }
 
 /// The writer, with a hook called after each section is handed to the writer (tests use
@@ -464,9 +506,10 @@ fn write_impl(
     path: &Path,
     data: &GraphData,
     opts: &WriteOptions,
+    progress: &dyn Progress,
     after_section: &mut dyn FnMut(usize) -> io::Result<()>,
 ) -> Result<WriteSummary, GraphFileError> {
-    let encoded = Encoded::new(path, data, opts)?;
+    let encoded = Encoded::new(path, data, opts, progress)?;
     let tmp = TempFile::create(path)?;
     let io_err = |action: &'static str| {
         let p = tmp.path.clone();
@@ -509,6 +552,7 @@ impl<'a> Encoded<'a> {
         path: &Path,
         data: &GraphData<'a>,
         opts: &WriteOptions,
+        progress: &dyn Progress,
     ) -> Result<Encoded<'a>, GraphFileError> {
         let invalid = |reason: String| GraphFileError::InvalidInput {
             path: path.to_path_buf(),
@@ -529,7 +573,7 @@ impl<'a> Encoded<'a> {
             meta_bytes,
             configs: data.configs,
             edges: data.edges.len(),
-            index: Index::build(data, opts.closure_budget_bytes),
+            index: Index::build(data, opts, progress),
             file_len: 0,
         };
         let mut entries = [RawEntry::zeroed(); SECTION_COUNT];
@@ -590,6 +634,9 @@ impl<'a> Encoded<'a> {
             bytemuck::cast_slice(&ix.scc_info),
             bytemuck::cast_slice(&ix.wcc_info),
             bytemuck::cast_slice(&ix.closure),
+            bytemuck::cast_slice(&ix.labels.offsets),
+            bytemuck::cast_slice(&ix.labels.entries),
+            bytemuck::cast_slice(&ix.labels.parents),
         ]
     }
 
@@ -634,6 +681,11 @@ impl<'a> Encoded<'a> {
             num_wccs: ix.wcc_info.len() as u64,
             closure_bytes: (ix.closure.len() * 8) as u64,
             wccs_without_closure: (ix.wcc_info.len() - with_closure) as u64,
+            label_entries: ix.labels.entries.len() as u64,
+            label_bytes: ix.labels.offsets.len() as u64 * 8
+                + ix.labels.entries.len() as u64 * BYTES_PER_ENTRY,
+            labels_skipped: ix.labels_skipped.clone(),
+            label_millis: ix.label_millis,
         }
     }
 }
@@ -786,11 +838,15 @@ struct Index {
     scc_info: Vec<SccInfo>,
     wcc_info: Vec<WccInfo>,
     closure: Vec<u64>,
+    labels: Labels,
+    labels_skipped: Option<LabelsSkipped>,
+    label_millis: u64,
 }
 
 impl Index {
     /// Builds everything from validated input (see `check_input`).
-    fn build(data: &GraphData, closure_budget: u64) -> Index {
+    fn build(data: &GraphData, opts: &WriteOptions, progress: &dyn Progress) -> Index {
+        let closure_budget = opts.closure_budget_bytes;
         let n = data.configs.len();
         let (fwd_off, fwd_tgt, rev_off, rev_tgt) = build_csr(n, data.edges);
         let tarjan = tarjan_scc(&fwd_off, &fwd_tgt);
@@ -860,6 +916,32 @@ impl Index {
             }
         }
 
+        let started = std::time::Instant::now();
+        let built = if opts.label_budget_bytes == 0 {
+            Err(LabelsSkipped::Disabled)
+        } else {
+            progress.start("distance labels", n as u64);
+            let built = labels::build(
+                Adjacency {
+                    off: &fwd_off,
+                    tgt: &fwd_tgt,
+                },
+                Adjacency {
+                    off: &rev_off,
+                    tgt: &rev_tgt,
+                },
+                opts.label_budget_bytes,
+                &|k| progress.advance(k),
+            );
+            progress.finish();
+            built
+        };
+        let label_millis = started.elapsed().as_millis() as u64;
+        let (labels, labels_skipped) = match built {
+            Ok(l) => (l, None),
+            Err(why) => (Labels::default(), Some(why)),
+        };
+
         Index {
             fwd_off,
             fwd_tgt,
@@ -870,6 +952,9 @@ impl Index {
             scc_info,
             wcc_info,
             closure,
+            labels,
+            labels_skipped,
+            label_millis,
         }
     }
 }
@@ -1360,6 +1445,26 @@ impl Graph {
         self.view(Kind::Closure)
     }
 
+    /// The distance labels, if the file has them.
+    pub(crate) fn labels(&self) -> Option<LabelView<'_>> {
+        LabelView::new(
+            self.n,
+            self.view(Kind::LabelOffsets),
+            self.view(Kind::LabelEntries),
+            self.view(Kind::LabelParents),
+        )
+    }
+
+    /// Whether the file has distance labels, which answer plans without a search.
+    pub fn has_labels(&self) -> bool {
+        !self.sections[Kind::LabelOffsets.index()].is_empty()
+    }
+
+    /// Number of distance-label entries (both directions; 0 without labels).
+    pub fn num_label_entries(&self) -> usize {
+        self.labels().map_or(0, |l| l.num_entries())
+    }
+
     /// Whether SCC `a` can reach SCC `b`, by the index alone: `Some(answer)` when the
     /// index decides (closure bitsets, or a refutation by topological order or interval
     /// labels), `None` when only a search can tell (a component without bitsets).
@@ -1585,7 +1690,7 @@ fn validate(bytes: &[u8], path: &Path, opts: &OpenOptions) -> Result<Validated, 
     // Sizes against the header's counts.
     let (n, m, k, w) = (h.n, h.m, h.num_sccs, h.num_wccs);
     let rs = size_of::<ConfigRecord>() as u64;
-    let expect: [(Kind, Option<u64>, &str); 10] = [
+    let expect: [(Kind, Option<u64>, &str); 13] = [
         (Kind::Configs, n.checked_mul(rs), "n records"),
         (
             Kind::FwdOffsets,
@@ -1612,11 +1717,37 @@ fn validate(bytes: &[u8], path: &Path, opts: &OpenOptions) -> Result<Validated, 
             "one 24-byte record per WCC",
         ),
         (Kind::Closure, None, ""),
+        (Kind::LabelOffsets, None, ""),
+        (Kind::LabelEntries, None, ""),
+        (Kind::LabelParents, None, ""),
     ];
+    let label_entries_len = entries[Kind::LabelEntries.index()].length;
     for (kind, want, what) in expect {
         let len = entries[kind.index()].length;
         match want {
             Some(want) if want == len => {}
+            None if kind == Kind::LabelOffsets => {
+                let want = (2 * n + 1) * 8;
+                if len != 0 && len != want {
+                    return Err(corrupt(
+                        kind.name(),
+                        format!("length {len} bytes, expected 0 (no labels) or {want} (2n + 1 u64 offsets; n = {n})"),
+                    ));
+                }
+            }
+            None if kind == Kind::LabelEntries => {
+                if len % 4 != 0 {
+                    return Err(corrupt(kind.name(), format!("length {len} is not a whole number of u32 entries")));
+                }
+            }
+            None if kind == Kind::LabelParents => {
+                if len != label_entries_len {
+                    return Err(corrupt(
+                        kind.name(),
+                        format!("length {len} bytes, expected {label_entries_len} (one u32 parent per label entry)"),
+                    ));
+                }
+            }
             None if kind == Kind::Closure => {
                 if len % 8 != 0 {
                     return Err(corrupt(kind.name(), format!("length {len} is not a whole number of u64 words")));
@@ -1737,38 +1868,28 @@ fn validate(bytes: &[u8], path: &Path, opts: &OpenOptions) -> Result<Validated, 
     let scc_info: &[SccInfo] = cast(bytes, &sections, Kind::SccInfo, &corrupt)?;
     let wcc_info: &[WccInfo] = cast(bytes, &sections, Kind::WccInfo, &corrupt)?;
     let closure: &[u64] = cast(bytes, &sections, Kind::Closure, &corrupt)?;
+    let label_offsets: &[u64] = cast(bytes, &sections, Kind::LabelOffsets, &corrupt)?;
+    let label_entries: &[u32] = cast(bytes, &sections, Kind::LabelEntries, &corrupt)?;
+    let label_parents: &[u32] = cast(bytes, &sections, Kind::LabelParents, &corrupt)?;
 
-    let largest_scc = check_structure(
-        &Views {
-            configs,
-            fwd_off,
-            fwd_tgt,
-            rev_off,
-            rev_tgt,
-            scc,
-            wcc,
-            scc_info,
-            wcc_info,
-            closure,
-        },
-        &corrupt,
-    )?;
+    let views = Views {
+        configs,
+        fwd_off,
+        fwd_tgt,
+        rev_off,
+        rev_tgt,
+        scc,
+        wcc,
+        scc_info,
+        wcc_info,
+        closure,
+        label_offsets,
+        label_entries,
+        label_parents,
+    };
+    let largest_scc = check_structure(&views, &corrupt)?;
     if opts.verify_consistency {
-        check_consistency(
-            &Views {
-                configs,
-                fwd_off,
-                fwd_tgt,
-                rev_off,
-                rev_tgt,
-                scc,
-                wcc,
-                scc_info,
-                wcc_info,
-                closure,
-            },
-            &corrupt,
-        )?;
+        check_consistency(&views, &corrupt)?;
     }
     Ok(Validated {
         header: h,
@@ -1789,6 +1910,9 @@ struct Views<'a> {
     scc_info: &'a [SccInfo],
     wcc_info: &'a [WccInfo],
     closure: &'a [u64],
+    label_offsets: &'a [u64],
+    label_entries: &'a [u32],
+    label_parents: &'a [u32],
 }
 
 /// Offsets start at 0, never decrease and end at the number of targets.
@@ -1961,6 +2085,19 @@ fn check_structure(
             }
         }
     }
+    // Lengths were checked against n with the table: offsets are empty or 2n + 1, and
+    // parents run parallel to entries.
+    if v.label_offsets.is_empty() {
+        if !v.label_entries.is_empty() {
+            return Err(corrupt(
+                "label_entries",
+                format!("{} entries but no label offsets", v.label_entries.len()),
+            ));
+        }
+    } else {
+        check_offsets(v.label_offsets, v.label_entries.len())
+            .map_err(|r| corrupt("label_offsets", r))?;
+    }
 
     Ok(largest)
 }
@@ -2031,6 +2168,9 @@ fn check_consistency(
             "rev_targets",
             format!("predecessors of {t} list vertices without an edge to {t}"),
         ));
+    }
+    if let Some(view) = LabelView::new(n, v.label_offsets, v.label_entries, v.label_parents) {
+        labels::check_entries(&view).map_err(|r| corrupt("label_entries", r))?;
     }
     Ok(())
 }
@@ -2229,7 +2369,7 @@ pub(crate) mod test_support {
             configs,
             edges,
         };
-        let enc = Encoded::new(Path::new("<test>"), &data, opts).expect("valid test input");
+        let enc = Encoded::new(Path::new("<test>"), &data, opts, &Quiet).expect("valid test input");
         let mut out = Vec::new();
         enc.write_to(&mut out, &mut |_| Ok(()))
             .expect("writing to a Vec");
@@ -2404,6 +2544,27 @@ mod tests {
         wccs.sort_unstable();
         wccs.dedup();
         assert_eq!(g.num_wccs(), wccs.len());
+
+        // Distance labels, where present, give every BFS distance.
+        if let Some(labels) = g.labels() {
+            for s in 0..n as u32 {
+                let mut dist = vec![None; n];
+                dist[s as usize] = Some(0u32);
+                let mut queue = std::collections::VecDeque::from([s]);
+                while let Some(u) = queue.pop_front() {
+                    for &v in g.successors(u) {
+                        if dist[v as usize].is_none() {
+                            dist[v as usize] = dist[u as usize].map(|d| d + 1);
+                            queue.push_back(v);
+                        }
+                    }
+                }
+                for t in 0..n as u32 {
+                    let got = labels.distance(s, t).map(|m| m.steps());
+                    assert_eq!(got, dist[t as usize], "label distance {s} -> {t}");
+                }
+            }
+        }
     }
 
     #[test]
@@ -2500,6 +2661,11 @@ mod tests {
                 // Budgets from "nothing" through "some components" to "all".
                 let opts = WriteOptions {
                     closure_budget_bytes: budget * 8,
+                    label_budget_bytes: if budget % 3 == 0 {
+                        0
+                    } else {
+                        DEFAULT_LABEL_BUDGET
+                    },
                 };
                 let g = open_bytes(&graph_bytes(&configs, &edges, &opts)).expect("valid file");
                 check_round_trip(&g, &configs, &edges);
@@ -2626,11 +2792,12 @@ mod tests {
             Err(e @ GraphFileError::ByteOrder { .. }) => assert!(e.to_string().contains("damaged")),
             other => panic!("{:?}", other.map(|_| ())),
         }
-        match mutate(&|b| put_u32(b, 12, 2)) {
+        // A version-1 file (before distance labels) is refused by name.
+        match mutate(&|b| put_u32(b, 12, 1)) {
             Err(
                 e @ GraphFileError::UnsupportedVersion {
-                    found: 2,
-                    expected: 1,
+                    found: 1,
+                    expected: 2,
                     ..
                 },
             ) => {
@@ -2783,7 +2950,12 @@ mod tests {
             let shorter = e.length.saturating_sub(8);
             if kind != Kind::Closure && e.length > 0 {
                 // Metadata has no expected length: its cut-off tail shows as padding.
-                let expect = if kind == Kind::Meta { "padding" } else { name };
+                // Label entries and parents must be equally long; the parents are blamed.
+                let expect = match kind {
+                    Kind::Meta => "padding",
+                    Kind::LabelEntries => "label_parents",
+                    _ => name,
+                };
                 assert_eq!(
                     corrupt_section(try_with(&|b| put_u64(b, at + 16, shorter), true)),
                     expect
@@ -3077,6 +3249,104 @@ mod tests {
     }
 
     #[test]
+    fn damaged_labels_are_refused_and_never_give_a_false_plan() {
+        let (configs, edges) = small();
+        let n = configs.len();
+        let good = graph_bytes(&configs, &edges, &WriteOptions::default());
+        let (lo, le, lp) = (
+            section_range(&good, Kind::LabelOffsets),
+            section_range(&good, Kind::LabelEntries),
+            section_range(&good, Kind::LabelParents),
+        );
+        assert!(!le.is_empty(), "the test graph has labels");
+        let offsets: Vec<u64> = bytemuck::cast_slice(&good[lo.clone()]).to_vec();
+        // A list with two entries, and the index of its second entry.
+        let two = (0..2 * n)
+            .find(|&l| offsets[l + 1] - offsets[l] >= 2)
+            .expect("a label with two entries");
+        let second = offsets[two] as usize + 1;
+        type Damage = Box<dyn Fn(&mut [u8])>;
+        // (what, section damaged, section blamed, caught by the always-on checks)
+        let cases: Vec<(&str, Kind, Damage, &str, bool)> = vec![
+            (
+                "offsets decrease",
+                Kind::LabelOffsets,
+                Box::new(move |b| put_u64(b, lo.start + 8, u64::MAX / 2)),
+                "label_offsets",
+                true,
+            ),
+            (
+                "ranks out of order",
+                Kind::LabelEntries,
+                Box::new(move |b| put_u32(b, le.start + 4 * second, 0)),
+                "label_entries",
+                false,
+            ),
+            (
+                "rank out of range",
+                Kind::LabelEntries,
+                Box::new(move |b| put_u32(b, le.start + 4 * (second - 1), (n as u32) << 8 | 1)),
+                "label_entries",
+                false,
+            ),
+            (
+                "parent out of range",
+                Kind::LabelParents,
+                Box::new(move |b| put_u32(b, lp.start + 4 * second, n as u32)),
+                "label_entries",
+                false,
+            ),
+        ];
+        for (what, kind, damage, expect, always) in cases {
+            let mut b = good.clone();
+            damage(&mut b);
+            reseal_section(&mut b, kind);
+            assert_eq!(corrupt_section(open_bytes(&b)), expect, "{what}");
+            let lax = OpenOptions {
+                verify_checksums: true,
+                verify_consistency: false,
+            };
+            let r = Graph::from_bytes(&b, Path::new("<test>"), &lax);
+            if always {
+                assert_eq!(corrupt_section(r), expect, "{what}");
+                continue;
+            }
+            // The documented trade-off: a plan may be longer than it need be, but it is
+            // always a real path, and a pair with a plan always gets one.
+            let g = r.expect("structure is intact");
+            let mut searcher = crate::search::Searcher::new(&g);
+            let reach = reach_matrix(n, &edges);
+            for from in 0..n as u32 {
+                for to in 0..n as u32 {
+                    match searcher.plan(from, to, None) {
+                        Ok(p) => {
+                            assert_eq!((p.path[0], *p.path.last().expect("non-empty")), (from, to));
+                            assert!(p
+                                .path
+                                .windows(2)
+                                .all(|w| g.successors(w[0]).contains(&w[1])));
+                        }
+                        Err(_) => assert!(
+                            !reach[from as usize][to as usize] || from == to,
+                            "{what}: {from} -> {to}"
+                        ),
+                    }
+                }
+            }
+        }
+        // A file written without labels opens without them.
+        let none = graph_bytes(
+            &configs,
+            &edges,
+            &WriteOptions {
+                label_budget_bytes: 0,
+                ..WriteOptions::default()
+            },
+        );
+        assert!(!open_bytes(&none).expect("no labels").has_labels());
+    }
+
+    #[test]
     fn failed_write_leaves_the_old_file_and_no_temporary() {
         let (configs, edges) = small();
         let (configs2, edges2) = random_graph(99, 25, 3, 2, 0.2, 0.1);
@@ -3105,6 +3375,7 @@ mod tests {
                     edges: &edges2,
                 },
                 &WriteOptions::default(),
+                &Quiet,
                 &mut |i| {
                     if i == fail_at {
                         Err(io::Error::other("disk full (simulated)"))

@@ -12,6 +12,7 @@
 //! * [`dominance`]: the transition graph's edges by 3D dominance, and the brute-force
 //!   reference (§3.2).
 //! * [`graph_file`]: the memory-mapped graph file.
+//! * [`labels`]: exact distance labels (a 2-hop cover) stored in the graph file.
 //! * [`search`]: shortest plans on a mapped graph.
 //! * [`export`]: the JSON/CSV export that outside checks read.
 
@@ -25,8 +26,10 @@ pub mod graph_file;
 pub mod grasp;
 pub mod gripper;
 pub mod ics;
+pub mod labels;
 pub mod mesh;
 pub mod pipeline;
+pub mod progress;
 pub mod search;
 
 pub use gripper::Gripper;

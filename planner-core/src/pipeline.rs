@@ -27,24 +27,7 @@ impl EdgeMethod {
     }
 }
 
-/// Receives progress of long stages; the CLI draws bars with it.
-pub trait Progress: Sync {
-    /// A stage of `total` units starts.
-    fn start(&self, stage: &str, total: u64);
-    /// `n` more units are done.
-    fn advance(&self, n: u64);
-    /// The stage is over.
-    fn finish(&self);
-}
-
-/// Progress that shows nothing.
-pub struct Quiet;
-
-impl Progress for Quiet {
-    fn start(&self, _: &str, _: u64) {}
-    fn advance(&self, _: u64) {}
-    fn finish(&self) {}
-}
+pub use crate::progress::{Progress, Quiet};
 
 /// A built graph, ready to be written.
 pub struct Built {

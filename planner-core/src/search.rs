@@ -9,9 +9,17 @@
 //!    (topological order, then the closure bitset of the component, or its interval
 //!    labels where the file has no bitset; see `docs/graph-format.md`), so that
 //!    unreachable pairs cost no search;
-//! 3. a bidirectional breadth-first search over the forward and reverse CSR, expanding
-//!    the smaller frontier one whole level at a time and confined to the SCCs between the
-//!    two ends in topological order.
+//! 3. where the file has distance labels ([`crate::labels`]), the plan is read off them:
+//!    a merge of two sorted lists gives the length and the hub, parent links give the
+//!    configurations, and every step is checked against the edges before the plan is
+//!    handed out (a plan is always a real path of the file, labels or not);
+//! 4. otherwise a bidirectional breadth-first search over the forward and reverse CSR,
+//!    expanding the smaller frontier one whole level at a time and confined to the SCCs
+//!    between the two ends in topological order.
+//!
+//! Both give shortest plans; where several plans are shortest they may pick different
+//! ones. Measured on the default graph: about 3 µs a reachable pair with labels, about
+//! 100 µs by search (`cargo bench -p planner-core --bench search`).
 //!
 //! [`plan_bfs_reference`] is the plain one-directional BFS the tests compare against.
 
@@ -52,8 +60,9 @@ pub enum PlanError {
     StepLimit {
         /// The limit asked for.
         limit: u32,
-        /// The shortest plan's number of steps, when the search learned it. The search
-        /// stops at the limit, so it usually only knows "more than `limit`" (`None`).
+        /// The shortest plan's number of steps, when known: the distance labels always
+        /// know it; a search stops at the limit, so it only knows "more than `limit`"
+        /// (`None`).
         needed: Option<u32>,
     },
 }
@@ -103,6 +112,7 @@ pub struct Searcher<'g> {
     fwd_frontier: Vec<u32>,
     bwd_frontier: Vec<u32>,
     next: Vec<u32>,
+    use_labels: bool,
 }
 
 impl<'g> Searcher<'g> {
@@ -117,7 +127,20 @@ impl<'g> Searcher<'g> {
             fwd_frontier: Vec::new(),
             bwd_frontier: Vec::new(),
             next: Vec::new(),
+            use_labels: true,
         }
+    }
+
+    /// Whether plans are read off the file's distance labels when it has them (the
+    /// default) or always searched. Benchmarks and tests compare the two.
+    pub fn set_use_labels(&mut self, on: bool) {
+        self.use_labels = on;
+    }
+
+    /// Whether [`Searcher::plan`] answers from distance labels: they are enabled and the
+    /// file has them.
+    pub fn uses_labels(&self) -> bool {
+        self.use_labels && self.graph.has_labels()
     }
 
     /// The graph searched.
@@ -146,6 +169,12 @@ impl<'g> Searcher<'g> {
     /// file stores without closure bitsets — not refuted, in which case the search
     /// decides.
     pub fn check_reachable(&self, from: u32, to: u32) -> Result<(), PlanError> {
+        self.reach_verdict(from, to).map(|_| ())
+    }
+
+    /// [`Searcher::check_reachable`], telling also whether the index decided (`true`:
+    /// reachable for sure) or only failed to refute (`false`).
+    fn reach_verdict(&self, from: u32, to: u32) -> Result<bool, PlanError> {
         let g = self.graph;
         let len = g.len();
         let (Some(cf), Some(ct)) = (g.config(from), g.config(to)) else {
@@ -153,7 +182,7 @@ impl<'g> Searcher<'g> {
             return Err(PlanError::UnknownConfig { id, len });
         };
         if from == to {
-            return Ok(());
+            return Ok(true);
         }
         if cf.base_face != ct.base_face {
             return Err(Unreachable::OtherBaseFace.into());
@@ -165,7 +194,8 @@ impl<'g> Searcher<'g> {
         }
         match g.scc_reaches(scc[from as usize], scc[to as usize]) {
             Some(false) => Err(Unreachable::NotReachable.into()),
-            Some(true) | None => Ok(()),
+            Some(true) => Ok(true),
+            None => Ok(false),
         }
     }
 
@@ -178,13 +208,51 @@ impl<'g> Searcher<'g> {
     /// that length could reach; stopping there answers [`PlanError::StepLimit`]. (For a component without closure bitsets whose pair
     /// the interval labels cannot refute, StepLimit is also what an unreachable pair
     /// gets when the limit stops the search first.)
+    ///
+    /// With distance labels the limit costs nothing and [`PlanError::StepLimit`] says how
+    /// many steps the shortest plan needs.
     pub fn plan(&mut self, from: u32, to: u32, max_steps: Option<u32>) -> Result<Plan, PlanError> {
-        self.check_reachable(from, to)?;
+        let decided = self.reach_verdict(from, to)?;
         if from == to {
             return Ok(Plan { path: vec![from] });
         }
         let limit = max_steps.unwrap_or(u32::MAX);
+        if let Some(labels) = self.graph.labels().filter(|_| self.use_labels) {
+            match labels.distance(from, to) {
+                // Exact labels say no plan; only if the index said "reachable for sure"
+                // do the two disagree (a damaged file), and the search settles it.
+                None if !decided => return Err(Unreachable::NotReachable.into()),
+                None => {}
+                Some(m) if m.steps() > limit => {
+                    return Err(PlanError::StepLimit {
+                        limit,
+                        needed: Some(m.steps()),
+                    })
+                }
+                Some(m) => {
+                    let mut path = Vec::with_capacity(m.steps() as usize + 1);
+                    if labels.path(from, to, m, &mut path) && self.is_path(&path, from, to) {
+                        return Ok(Plan { path });
+                    }
+                }
+            }
+            tracing::warn!(
+                from,
+                to,
+                file = %self.graph.path().display(),
+                "the distance labels do not hold a plan the index says exists; searching"
+            );
+        }
         self.bidirectional(from, to, limit)
+    }
+
+    /// Every step of `path` is an edge, from `from` to `to`.
+    fn is_path(&self, path: &[u32], from: u32, to: u32) -> bool {
+        path.first() == Some(&from)
+            && path.last() == Some(&to)
+            && path
+                .windows(2)
+                .all(|w| self.graph.successors(w[0]).binary_search(&w[1]).is_ok())
     }
 
     /// Bidirectional BFS, level by level, expanding the side with the smaller frontier.
@@ -399,18 +467,49 @@ pub fn plan_bfs_reference(graph: &Graph, from: u32, to: u32) -> Option<Vec<u32>>
 mod tests {
     use super::*;
     use crate::graph_file::test_support::*;
-    use crate::graph_file::{WriteOptions, DEFAULT_CLOSURE_BUDGET};
+    use crate::graph_file::{WriteOptions, DEFAULT_CLOSURE_BUDGET, DEFAULT_LABEL_BUDGET};
     use schemas::ConfigRecord;
 
+    /// A graph with distance labels and closure bitsets within `budget`.
     fn graph(configs: &[ConfigRecord], edges: &[(u32, u32)], budget: u64) -> Graph {
+        graph_with(configs, edges, budget, DEFAULT_LABEL_BUDGET)
+    }
+
+    fn graph_with(
+        configs: &[ConfigRecord],
+        edges: &[(u32, u32)],
+        closure_budget_bytes: u64,
+        label_budget_bytes: u64,
+    ) -> Graph {
         let bytes = graph_bytes(
             configs,
             edges,
             &WriteOptions {
-                closure_budget_bytes: budget,
+                closure_budget_bytes,
+                label_budget_bytes,
             },
         );
-        open_bytes(&bytes).expect("valid graph")
+        let g = open_bytes(&bytes).expect("valid graph");
+        assert_eq!(g.has_labels(), label_budget_bytes > 0);
+        g
+    }
+
+    /// `check` on a searcher using the labels, then on one that searches.
+    fn both_ways(g: &Graph, check: impl Fn(&mut Searcher)) {
+        let mut s = Searcher::new(g);
+        assert!(s.uses_labels());
+        check(&mut s);
+        s.set_use_labels(false);
+        assert!(!s.uses_labels());
+        check(&mut s);
+    }
+
+    /// What a plan `steps` long says when the limit is below it: labels know the length.
+    fn too_long(s: &Searcher, limit: u32, steps: u32) -> PlanError {
+        PlanError::StepLimit {
+            limit,
+            needed: s.uses_labels().then_some(steps),
+        }
     }
 
     fn is_edge(g: &Graph, u: u32, v: u32) -> bool {
@@ -443,10 +542,7 @@ mod tests {
                         if steps > 0 {
                             assert_eq!(
                                 s.plan(from, to, Some(steps - 1)),
-                                Err(PlanError::StepLimit {
-                                    limit: steps - 1,
-                                    needed: None
-                                }),
+                                Err(too_long(s, steps - 1, steps)),
                                 "{from} -> {to}"
                             );
                         }
@@ -490,8 +586,9 @@ mod tests {
                 0.03,
             );
             let g = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
-            let mut s = Searcher::new(&g);
-            check_all_pairs(&g, &mut s);
+            both_ways(&g, |s| check_all_pairs(&g, s));
+            let g = graph_with(&configs, &edges, DEFAULT_CLOSURE_BUDGET, 0);
+            check_all_pairs(&g, &mut Searcher::new(&g));
         }
     }
 
@@ -499,8 +596,8 @@ mod tests {
     fn fallback_without_closure_gives_the_same_answers() {
         for seed in 20..26u64 {
             let (configs, edges) = random_graph(seed, 60, 2, 5, 0.12, 0.04);
-            for budget in [0, 200] {
-                let g = graph(&configs, &edges, budget);
+            for (budget, labels) in [(0, 0), (200, 0), (0, DEFAULT_LABEL_BUDGET)] {
+                let g = graph_with(&configs, &edges, budget, labels);
                 let without = (0..g.num_wccs() as u32)
                     .filter(|&w| !g.has_closure(w))
                     .count();
@@ -535,13 +632,11 @@ mod tests {
         edges.sort_unstable();
         edges.dedup();
         let g = graph(&rng_configs, &edges, DEFAULT_CLOSURE_BUDGET);
-        let mut s = Searcher::new(&g);
-        check_all_pairs(&g, &mut s);
+        both_ways(&g, |s| check_all_pairs(&g, s));
 
         let (configs, edges) = random_graph(77, 50, 1, 1, 0.5, 0.0);
         let g = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
-        let mut s = Searcher::new(&g);
-        check_all_pairs(&g, &mut s);
+        both_ways(&g, |s| check_all_pairs(&g, s));
     }
 
     #[test]
@@ -567,18 +662,22 @@ mod tests {
         ];
         edges.sort_unstable();
         let g = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
-        let mut s = Searcher::new(&g);
-        let p = s.plan(0, 9, None).expect("reachable");
-        assert_eq!(p.path, vec![0, 4, 5, 9]);
-        assert_eq!(p.steps(), 3);
-        check_all_pairs(&g, &mut s);
+        both_ways(&g, |s| {
+            let p = s.plan(0, 9, None).expect("reachable");
+            assert_eq!(p.path, vec![0, 4, 5, 9]);
+            assert_eq!(p.steps(), 3);
+            check_all_pairs(&g, s);
+        });
     }
 
     #[test]
     fn trivial_and_invalid_queries() {
         let (configs, edges) = random_graph(3, 30, 2, 3, 0.2, 0.05);
         let g = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
-        let mut s = Searcher::new(&g);
+        both_ways(&g, |s| trivial_and_invalid(&g, &edges, s));
+    }
+
+    fn trivial_and_invalid(g: &Graph, edges: &[(u32, u32)], s: &mut Searcher) {
         for v in 0..30 {
             let p = s.plan(v, v, Some(0)).expect("0 steps");
             assert_eq!((p.path.clone(), p.steps()), (vec![v], 0));
@@ -594,7 +693,7 @@ mod tests {
                 len: 30
             })
         );
-        assert_eq!(plan_bfs_reference(&g, 0, 30), None);
+        assert_eq!(plan_bfs_reference(g, 0, 30), None);
         let msg = PlanError::UnknownConfig { id: 30, len: 30 }.to_string();
         assert!(msg.contains("30"), "{msg}");
         assert!(PlanError::from(Unreachable::OtherBaseFace)
@@ -614,13 +713,7 @@ mod tests {
         .contains('6'));
         // Reachable pairs with a zero limit.
         if let Some(&(u, v)) = edges.first() {
-            assert_eq!(
-                s.plan(u, v, Some(0)),
-                Err(PlanError::StepLimit {
-                    limit: 0,
-                    needed: None
-                })
-            );
+            assert_eq!(s.plan(u, v, Some(0)), Err(too_long(s, 0, 1)));
             assert_eq!(s.plan(u, v, Some(1)).map(|p| p.path), Ok(vec![u, v]));
         }
     }
@@ -630,6 +723,8 @@ mod tests {
         let (configs, edges) = random_graph(11, 45, 2, 4, 0.15, 0.04);
         let g = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
         let mut s = Searcher::new(&g);
+        // The generation is the search's: labels never touch it.
+        s.set_use_labels(false);
         check_all_pairs(&g, &mut s);
         // Stale stamps everywhere, then a wrap: answers must not change.
         s.set_generation(u32::MAX - 5);

@@ -81,3 +81,73 @@ fn plan_walk(graph: &Graph, a: u32, rng: &mut rand::rngs::StdRng) -> u32 {
     }
     v
 }
+
+/// On the whole default graph, plans read off the distance labels are real paths exactly
+/// as long as BFS distances, for every target of sampled sources, and agree in length
+/// with the bidirectional search on sampled pairs.
+#[test]
+fn distance_labels_agree_with_bfs_on_the_default_graph() {
+    let built = build(
+        &Polyhedron::bundled(),
+        &planner_core::Gripper::bundled(),
+        ("bundled", "bundled"),
+        EdgeMethod::Dominance,
+        &Quiet,
+    );
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("default.graph");
+    let data = GraphData {
+        meta: &built.meta,
+        configs: &built.enumeration.configs,
+        edges: &built.edges,
+    };
+    let summary = write_graph(&path, &data).expect("write");
+    assert_eq!(summary.labels_skipped, None, "the default graph has labels");
+    let graph = Graph::open(&path).expect("open");
+    assert!(graph.has_labels() && graph.num_label_entries() as u64 == summary.label_entries);
+    let n = graph.num_configs();
+    let mut labels = Searcher::new(&graph);
+    let mut search = Searcher::new(&graph);
+    search.set_use_labels(false);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(17);
+    let (mut reachable, mut longest) = (0usize, 0usize);
+    for _ in 0..30 {
+        let s = rng.gen_range(0..n as u32);
+        // BFS distances from s.
+        let mut dist = vec![u32::MAX; n];
+        dist[s as usize] = 0;
+        let mut queue = std::collections::VecDeque::from([s]);
+        while let Some(u) = queue.pop_front() {
+            for &v in graph.successors(u) {
+                if dist[v as usize] == u32::MAX {
+                    dist[v as usize] = dist[u as usize] + 1;
+                    queue.push_back(v);
+                }
+            }
+        }
+        for t in 0..n as u32 {
+            match (labels.plan(s, t, None), dist[t as usize]) {
+                (Ok(p), d) if d != u32::MAX => {
+                    assert_eq!(p.steps(), d as usize, "{s} -> {t}");
+                    assert_eq!((p.path[0], *p.path.last().expect("non-empty")), (s, t));
+                    assert!(p
+                        .path
+                        .windows(2)
+                        .all(|w| graph.successors(w[0]).binary_search(&w[1]).is_ok()));
+                    reachable += 1;
+                    longest = longest.max(p.steps());
+                    if reachable % 97 == 0 {
+                        let q = search.plan(s, t, None).expect("the search finds it too");
+                        assert_eq!(q.steps(), p.steps(), "{s} -> {t}: search and labels");
+                    }
+                }
+                (Err(PlanError::Unreachable(_)), u32::MAX) => {}
+                (got, d) => panic!("{s} -> {t}: labels {got:?}, BFS distance {d}"),
+            }
+        }
+    }
+    assert!(
+        reachable > 10_000 && longest >= 9,
+        "{reachable} reachable, longest {longest}"
+    );
+}

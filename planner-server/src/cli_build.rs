@@ -3,7 +3,9 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use planner_core::graph_file::{write_graph, Graph, GraphData};
+use planner_core::graph_file::{
+    write_graph_with_progress, Graph, GraphData, WriteOptions, DEFAULT_LABEL_BUDGET,
+};
 use planner_core::mesh::Polyhedron;
 use planner_core::pipeline::{build, EdgeMethod, Progress};
 use planner_core::search::{PlanError, Searcher};
@@ -40,6 +42,13 @@ pub struct BuildArgs {
     /// Print the summary as JSON on stdout instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Write no distance labels: a smaller file and a much faster build, but every plan
+    /// is then a search (about 100 µs instead of 3 µs on the default graph).
+    #[arg(long)]
+    pub no_labels: bool,
+    /// Most MiB the distance labels may take; past it the file gets none (never part).
+    #[arg(long, value_name = "MIB", default_value_t = DEFAULT_LABEL_BUDGET >> 20)]
+    pub label_budget_mib: u64,
 }
 
 /// Load the object and gripper named on the command line, or the bundled defaults.
@@ -114,8 +123,16 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
         configs: &built.enumeration.configs,
         edges: &built.edges,
     };
-    let summary =
-        write_graph(&args.out, &data).with_context(|| format!("writing {}", args.out.display()))?;
+    let opts = WriteOptions {
+        label_budget_bytes: if args.no_labels {
+            0
+        } else {
+            args.label_budget_mib.saturating_mul(1 << 20).max(1)
+        },
+        ..WriteOptions::default()
+    };
+    let summary = write_graph_with_progress(&args.out, &data, &opts, &bars)
+        .with_context(|| format!("writing {}", args.out.display()))?;
     let write_seconds = start.elapsed().as_secs_f64();
     let s = built.stats();
     if args.json {
@@ -125,8 +142,11 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
             "prototypes": s.prototypes, "configurations": s.configurations,
             "edges": built.edges.len(), "sccs": summary.num_sccs, "largest_scc": summary.largest_scc,
             "wccs": summary.num_wccs, "bytes": summary.bytes,
+            "label_entries": summary.label_entries, "label_bytes": summary.label_bytes,
+            "labels_skipped": summary.labels_skipped.as_ref().map(|w| w.to_string()),
             "seconds": { "prototypes": s.prototype_seconds, "ics": s.ics_seconds, "shifts": s.shift_seconds,
-                         "edges": built.edge_seconds, "write": write_seconds },
+                         "edges": built.edge_seconds, "labels": summary.label_millis as f64 / 1e3,
+                         "write": write_seconds },
             "out": args.out.display().to_string(),
         });
         println!("{out}");
@@ -180,6 +200,20 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
         "components              {:>10}   strongly connected; largest {} configurations; {} weakly connected",
         summary.num_sccs, summary.largest_scc, summary.num_wccs
     );
+    match &summary.labels_skipped {
+        None => println!(
+            "distance labels         {:>10} {}   {:.1} entries a configuration, {} bytes",
+            summary.label_entries,
+            ms(summary.label_millis as f64 / 1e3),
+            summary.label_entries as f64 / (s.configurations.max(1) as f64),
+            summary.label_bytes
+        ),
+        Some(why) => println!(
+            "distance labels         {:>10} {}   none: {why}; plans will be searched",
+            0,
+            ms(summary.label_millis as f64 / 1e3)
+        ),
+    }
     println!(
         "graph file              {:>10} {}   {} bytes -> {}",
         "",

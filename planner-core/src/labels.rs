@@ -1,0 +1,816 @@
+//! Exact distance labels, so that a shortest plan costs microseconds instead of a search.
+//!
+//! A 2-hop cover (Cohen, Halperin, Kaplan and Zwick, 2003) built by *pruned landmark
+//! labelling* (Akiba, Iwata and Yoshida, SIGMOD 2013), in its directed form. Every
+//! configuration `v` has an **out-label**, hubs `h` with `dist(v, h)`, and an **in-label**,
+//! hubs with `dist(h, v)`. The labels cover every pair: when a plan from `s` to `t`
+//! exists, some hub on a shortest one is in both `out(s)` and `in(t)`, so
+//!
+//! ```text
+//! dist(s, t) = min over hubs h in out(s) ∩ in(t) of dist(s, h) + dist(h, t)
+//! ```
+//!
+//! — a merge of two sorted lists of about a hundred entries each on the default graph.
+//! No common hub means no plan.
+//!
+//! Hubs are taken in order of importance, rank 0 first. Each hub runs a breadth-first
+//! search forwards (filling in-labels) and one backwards (filling out-labels), and stops
+//! at every vertex for which the labels of earlier hubs already give the depth at which
+//! the search reached it: that vertex, and everything behind it, is covered. Importance
+//! is estimated by sampling: a vertex that lies under many others in sampled BFS trees
+//! lies on many shortest paths, and labels it early prune the most.
+//!
+//! **Parents.** Each entry also records the vertex its hub's search came from: for an
+//! out-label entry `(h, d)` of `v`, the successor of `v` one step nearer to `h`; for an
+//! in-label entry, the predecessor. That vertex was expanded by the same search (pruned
+//! vertices are never expanded), so it has an entry for `h` at `d - 1`: a plan is read off
+//! by following parents from `s` forwards to the hub and from `t` backwards to it, one
+//! label scan a step.
+//!
+//! **Encoding.** An entry is one `u32`, `rank << 8 | dist`: ranks below 2^24, distances
+//! at most [`MAX_DIST`]. Each list is sorted by rank, which is also the order in which
+//! the build appends to it. A vertex's lists are `entries[offsets[v]..offsets[v + 1]]`
+//! (out) and `entries[offsets[n + v]..offsets[n + v + 1]]` (in); `parents` runs parallel
+//! to `entries`. The graph file stores these three arrays as they are
+//! (`docs/graph-format.md`).
+//!
+//! **Parallel build.** Hubs are processed in batches (1, 2, 4, … up to 64) whose
+//! searches run in parallel and prune with the labels of earlier batches only. A search
+//! that could have been pruned by a hub of its own batch adds entries that are redundant
+//! but true distances, so the cover and every answer stay exact; the labels come out
+//! about 8 % larger than a sequential build for about half the time on two cores. Batches
+//! and their merge order are fixed by rank, so the result does not depend on the number
+//! of threads: the same graph always gives the same bytes.
+
+use rayon::prelude::*;
+use std::ops::Range;
+
+/// Most configurations a labelled graph can have: ranks are stored in 24 bits.
+pub const MAX_CONFIGS: usize = 1 << 24;
+
+/// Longest distance an entry can hold (8 bits, 255 is the build's "unvisited").
+pub const MAX_DIST: u32 = 254;
+
+/// Bytes per label entry in the file: the packed entry and its parent.
+pub const BYTES_PER_ENTRY: u64 = 8;
+
+/// Largest batch of hubs searched in parallel.
+const MAX_BATCH: usize = 64;
+
+/// Sampled BFS trees for the hub order.
+const ORDER_SAMPLES: usize = 1024;
+
+const UNSEEN: u8 = u8::MAX;
+
+/// Why a graph file was written without distance labels. Plans are then found by
+/// bidirectional search, which gives the same lengths, only slower.
+#[derive(thiserror::Error, Debug, Clone, PartialEq, Eq)]
+pub enum LabelsSkipped {
+    /// The writer was asked not to build them.
+    #[error("distance labels were not asked for")]
+    Disabled,
+    /// Too many configurations for 24-bit hub ranks.
+    #[error("{n} configurations: distance labels hold at most {MAX_CONFIGS}")]
+    TooManyConfigurations {
+        /// Number of configurations.
+        n: u64,
+    },
+    /// The labels grew past the byte budget before every hub was done.
+    #[error(
+        "distance labels passed their budget of {budget_bytes} bytes after {hubs} of {n} hubs"
+    )]
+    OverBudget {
+        /// The budget.
+        budget_bytes: u64,
+        /// Hubs processed when the budget was passed.
+        hubs: u64,
+        /// Number of configurations (and of hubs).
+        n: u64,
+    },
+    /// A shortest plan longer than an entry can store.
+    #[error("a shortest plan is longer than {MAX_DIST} steps, more than a label entry holds")]
+    TooFar,
+}
+
+/// One direction of a CSR adjacency.
+#[derive(Clone, Copy)]
+pub(crate) struct Adjacency<'a> {
+    pub(crate) off: &'a [u64],
+    pub(crate) tgt: &'a [u32],
+}
+
+impl<'a> Adjacency<'a> {
+    fn list(&self, u: usize) -> &'a [u32] {
+        &self.tgt[self.off[u] as usize..self.off[u + 1] as usize]
+    }
+
+    fn len(&self) -> usize {
+        self.off.len().saturating_sub(1)
+    }
+}
+
+/// Labels as built, ready to be written (the three arrays of the module docs).
+#[derive(Debug, Default, PartialEq, Eq)]
+pub(crate) struct Labels {
+    pub(crate) offsets: Vec<u64>,
+    pub(crate) entries: Vec<u32>,
+    pub(crate) parents: Vec<u32>,
+}
+
+fn pack(rank: u32, dist: u8) -> u32 {
+    rank << 8 | u32::from(dist)
+}
+
+fn rank_of(e: u32) -> u32 {
+    e >> 8
+}
+
+fn dist_of(e: u32) -> u32 {
+    e & 0xff
+}
+
+/// One vertex reached by a hub's search: `(v << 8 | dist, parent)`.
+type Hit = (u32, u32);
+
+/// Builds the labels of the graph with forward adjacency `fwd` and its transpose `rev`.
+/// `progress` is told of every batch of hubs done (n in all). Fails, having used at most
+/// about `budget_bytes` for entries, if the labels would take more.
+pub(crate) fn build(
+    fwd: Adjacency,
+    rev: Adjacency,
+    budget_bytes: u64,
+    progress: &dyn Fn(u64),
+) -> Result<Labels, LabelsSkipped> {
+    let n = fwd.len();
+    if n > MAX_CONFIGS {
+        return Err(LabelsSkipped::TooManyConfigurations { n: n as u64 });
+    }
+    let order = hub_order(fwd, rev);
+    let max_entries = budget_bytes / BYTES_PER_ENTRY;
+    let mut out_labels: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut in_labels: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut out_parents: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut in_parents: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut total = 0u64;
+    let (mut start, mut batch) = (0usize, 1usize);
+    while start < n {
+        let end = (start + batch).min(n);
+        let hits: Vec<(Vec<Hit>, Vec<Hit>)> = (start..end)
+            .into_par_iter()
+            .map_init(
+                || Scratch::new(n),
+                |scratch, rank| {
+                    let root = order[rank] as usize;
+                    // Forward search: dist(root, u), recorded in in-labels; pruned by
+                    // out(root) against in(u). Backward: the mirror image.
+                    let fwd_hits = scratch.pruned_bfs(root, fwd, &out_labels[root], &in_labels)?;
+                    let bwd_hits = scratch.pruned_bfs(root, rev, &in_labels[root], &out_labels)?;
+                    Ok((fwd_hits, bwd_hits))
+                },
+            )
+            .collect::<Result<_, LabelsSkipped>>()?;
+        for (i, (fwd_hits, bwd_hits)) in hits.into_iter().enumerate() {
+            let rank = (start + i) as u32;
+            total += (fwd_hits.len() + bwd_hits.len()) as u64;
+            for (packed, parent) in fwd_hits {
+                let v = (packed >> 8) as usize;
+                in_labels[v].push(pack(rank, packed as u8));
+                in_parents[v].push(parent);
+            }
+            for (packed, parent) in bwd_hits {
+                let v = (packed >> 8) as usize;
+                out_labels[v].push(pack(rank, packed as u8));
+                out_parents[v].push(parent);
+            }
+        }
+        if total > max_entries {
+            return Err(LabelsSkipped::OverBudget {
+                budget_bytes,
+                hubs: end as u64,
+                n: n as u64,
+            });
+        }
+        progress((end - start) as u64);
+        start = end;
+        batch = (batch * 2).min(MAX_BATCH);
+    }
+
+    let mut labels = Labels {
+        offsets: Vec::with_capacity(2 * n + 1),
+        entries: Vec::with_capacity(total as usize),
+        parents: Vec::with_capacity(total as usize),
+    };
+    labels.offsets.push(0);
+    for (lists, parents) in [(&out_labels, &out_parents), (&in_labels, &in_parents)] {
+        for (list, par) in lists.iter().zip(parents.iter()) {
+            labels.entries.extend_from_slice(list);
+            labels.parents.extend_from_slice(par);
+            labels.offsets.push(labels.entries.len() as u64);
+        }
+    }
+    Ok(labels)
+}
+
+/// Per-thread search state, reset after each search so it is reused without clearing.
+struct Scratch {
+    /// Distance from the root's own label to each hub rank, `UNSEEN` if none.
+    root_dist: Vec<u8>,
+    /// BFS depth of each vertex, `UNSEEN` if not reached.
+    depth: Vec<u8>,
+    parent: Vec<u32>,
+    queue: Vec<u32>,
+}
+
+impl Scratch {
+    fn new(n: usize) -> Scratch {
+        Scratch {
+            root_dist: vec![UNSEEN; n],
+            depth: vec![UNSEEN; n],
+            parent: vec![0; n],
+            queue: Vec::new(),
+        }
+    }
+
+    /// The pruned BFS of one hub along `adj`. `own` is the root's label that pairs with
+    /// the labels being filled (`others`): a vertex `u` at depth `d` is covered when some
+    /// hub `h` has `own[h] + others[u][h] <= d`.
+    fn pruned_bfs(
+        &mut self,
+        root: usize,
+        adj: Adjacency,
+        own: &[u32],
+        others: &[Vec<u32>],
+    ) -> Result<Vec<Hit>, LabelsSkipped> {
+        for &e in own {
+            self.root_dist[rank_of(e) as usize] = dist_of(e) as u8;
+        }
+        let mut hits = Vec::new();
+        self.queue.clear();
+        self.queue.push(root as u32);
+        self.depth[root] = 0;
+        self.parent[root] = root as u32;
+        let mut head = 0;
+        let mut result = Ok(());
+        while head < self.queue.len() {
+            let u = self.queue[head] as usize;
+            head += 1;
+            let d = u32::from(self.depth[u]);
+            let covered = others[u].iter().any(|&e| {
+                let r = self.root_dist[rank_of(e) as usize];
+                r != UNSEEN && u32::from(r) + dist_of(e) <= d
+            });
+            if covered {
+                continue;
+            }
+            hits.push(((u as u32) << 8 | d, self.parent[u]));
+            if d >= MAX_DIST {
+                // Its neighbours would be further than an entry can say.
+                if adj
+                    .list(u)
+                    .iter()
+                    .any(|&v| self.depth[v as usize] == UNSEEN)
+                {
+                    result = Err(LabelsSkipped::TooFar);
+                    break;
+                }
+                continue;
+            }
+            for &v in adj.list(u) {
+                let vi = v as usize;
+                if self.depth[vi] == UNSEEN {
+                    self.depth[vi] = (d + 1) as u8;
+                    self.parent[vi] = u as u32;
+                    self.queue.push(v);
+                }
+            }
+        }
+        for &u in &self.queue {
+            self.depth[u as usize] = UNSEEN;
+        }
+        for &e in own {
+            self.root_dist[rank_of(e) as usize] = UNSEEN;
+        }
+        result.map(|()| hits)
+    }
+}
+
+/// Vertices by decreasing importance: the total size of the subtrees under them in
+/// sampled BFS trees (alternately forwards and backwards), ties by degree, then id.
+/// Deterministic: the sample roots come from a fixed-seed generator.
+fn hub_order(fwd: Adjacency, rev: Adjacency) -> Vec<u32> {
+    let n = fwd.len();
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    if n == 0 {
+        return order;
+    }
+    let samples = ORDER_SAMPLES.min(2 * n);
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let roots: Vec<usize> = (0..samples)
+        .map(|_| {
+            // xorshift64*: any fixed, well-spread sequence will do.
+            state ^= state >> 12;
+            state ^= state << 25;
+            state ^= state >> 27;
+            (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 32) as usize % n
+        })
+        .collect();
+    let score = roots
+        .par_iter()
+        .enumerate()
+        .fold(
+            || (vec![0u64; n], vec![u32::MAX; n], vec![0u64; n], Vec::new()),
+            |(mut score, mut parent, mut below, mut queue), (i, &root)| {
+                let adj = if i % 2 == 0 { fwd } else { rev };
+                queue.clear();
+                queue.push(root as u32);
+                parent[root] = root as u32;
+                let mut head = 0;
+                while head < queue.len() {
+                    let u = queue[head] as usize;
+                    head += 1;
+                    for &v in adj.list(u) {
+                        if parent[v as usize] == u32::MAX {
+                            parent[v as usize] = u as u32;
+                            queue.push(v);
+                        }
+                    }
+                }
+                for &u in &queue {
+                    below[u as usize] = 1;
+                }
+                for &u in queue.iter().rev() {
+                    let (ui, p) = (u as usize, parent[u as usize] as usize);
+                    score[ui] += below[ui];
+                    if p != ui {
+                        below[p] += below[ui];
+                    }
+                }
+                for &u in &queue {
+                    parent[u as usize] = u32::MAX;
+                }
+                (score, parent, below, queue)
+            },
+        )
+        .map(|(score, ..)| score)
+        .reduce(
+            || vec![0u64; n],
+            |mut a, b| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    *x += y;
+                }
+                a
+            },
+        );
+    let degree = |v: usize| (fwd.list(v).len() + 1) as u64 * (rev.list(v).len() + 1) as u64;
+    order.sort_by_key(|&v| {
+        let v = v as usize;
+        (std::cmp::Reverse(score[v]), std::cmp::Reverse(degree(v)), v)
+    });
+    order
+}
+
+/// Where a shortest plan meets its hub: `dist(s, hub) = to_hub`, `dist(hub, t) = from_hub`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Meeting {
+    pub(crate) hub_rank: u32,
+    pub(crate) to_hub: u32,
+    pub(crate) from_hub: u32,
+    /// Index of the hub's entry in `s`'s out-label and in `t`'s in-label.
+    out_entry: usize,
+    in_entry: usize,
+}
+
+impl Meeting {
+    /// The plan's number of steps.
+    pub(crate) fn steps(&self) -> u32 {
+        self.to_hub + self.from_hub
+    }
+}
+
+/// Labels viewed in place (from a graph file or from [`Labels`]).
+///
+/// Every method is safe on any bytes: lists are bounds-checked slices and walks stop
+/// after at most [`MAX_DIST`] steps, so a damaged file gives wrong answers at worst, and
+/// [`crate::search`] checks every plan against the edges before handing it out.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct LabelView<'a> {
+    n: usize,
+    offsets: &'a [u64],
+    entries: &'a [u32],
+    parents: &'a [u32],
+}
+
+impl<'a> LabelView<'a> {
+    /// A view of `n` vertices' labels; `None` for a file without labels (empty offsets).
+    pub(crate) fn new(
+        n: usize,
+        offsets: &'a [u64],
+        entries: &'a [u32],
+        parents: &'a [u32],
+    ) -> Option<LabelView<'a>> {
+        (!offsets.is_empty()).then_some(LabelView {
+            n,
+            offsets,
+            entries,
+            parents,
+        })
+    }
+
+    /// Number of entries, both directions.
+    pub(crate) fn num_entries(&self) -> usize {
+        self.entries.len()
+    }
+
+    fn range(&self, list: usize) -> Range<usize> {
+        match (self.offsets.get(list), self.offsets.get(list + 1)) {
+            (Some(&a), Some(&b)) if a <= b && b as usize <= self.entries.len() => {
+                a as usize..b as usize
+            }
+            _ => 0..0,
+        }
+    }
+
+    fn out_list(&self, v: u32) -> Range<usize> {
+        self.range(v as usize)
+    }
+
+    fn in_list(&self, v: u32) -> Range<usize> {
+        self.range(self.n + v as usize)
+    }
+
+    /// The shortest distance from `s` to `t` and a hub on a shortest plan; `None` when
+    /// no plan exists.
+    pub(crate) fn distance(&self, s: u32, t: u32) -> Option<Meeting> {
+        let (ra, rb) = (self.out_list(s), self.in_list(t));
+        let (a0, b0) = (ra.start, rb.start);
+        let (a, b) = (&self.entries[ra], &self.entries[rb]);
+        let (mut i, mut j) = (0, 0);
+        let mut best: Option<Meeting> = None;
+        while i < a.len() && j < b.len() {
+            let (x, y) = (a[i], b[j]);
+            let (rx, ry) = (rank_of(x), rank_of(y));
+            if rx == ry {
+                let steps = dist_of(x) + dist_of(y);
+                if best.is_none_or(|m| steps < m.steps()) {
+                    best = Some(Meeting {
+                        hub_rank: rx,
+                        to_hub: dist_of(x),
+                        from_hub: dist_of(y),
+                        out_entry: a0 + i,
+                        in_entry: b0 + j,
+                    });
+                }
+            }
+            i += usize::from(rx <= ry);
+            j += usize::from(ry <= rx);
+        }
+        best
+    }
+
+    /// The entry for hub `rank` in the list `range`: its index, if present.
+    fn find(&self, range: Range<usize>, rank: u32) -> Option<usize> {
+        // Lists are sorted by rank and a plan's hub is usually an important one, near
+        // the front (23 entries in on average on the default graph): a forward scan
+        // touches a cache line or two where a binary search would touch seven.
+        let start = range.start;
+        self.entries[range]
+            .iter()
+            .position(|&e| rank_of(e) >= rank)
+            .map(|i| start + i)
+            .filter(|&k| rank_of(self.entries[k]) == rank)
+    }
+
+    /// The parent recorded in entry `k`, which must be for hub `rank` at distance `dist`;
+    /// `None` if it is not (damaged labels).
+    fn parent_at(&self, k: usize, rank: u32, dist: u32) -> Option<u32> {
+        let e = *self.entries.get(k)?;
+        let p = *self.parents.get(k)?;
+        (rank_of(e) == rank && dist_of(e) == dist && (p as usize) < self.n).then_some(p)
+    }
+
+    /// The next vertex from `v` towards the hub `rank`, `dist` steps away.
+    fn parent_of(&self, v: u32, rank: u32, dist: u32, inward: bool) -> Option<u32> {
+        let list = if inward {
+            self.in_list(v)
+        } else {
+            self.out_list(v)
+        };
+        self.parent_at(self.find(list, rank)?, rank, dist)
+    }
+
+    /// Writes a shortest plan from `s` to `t` through `m` into `path` (start and goal
+    /// included). `false` if the labels do not hold the chains they should (a damaged
+    /// file); `path` is then unspecified.
+    ///
+    /// The walk from `s` to the hub and the one from `t` back to it are independent
+    /// chains of dependent loads; taking them in lock-step lets the processor overlap
+    /// their cache misses.
+    pub(crate) fn path(&self, s: u32, t: u32, m: Meeting, path: &mut Vec<u32>) -> bool {
+        self.walk_both(s, t, m, path).is_some()
+    }
+
+    fn walk_both(&self, s: u32, t: u32, m: Meeting, path: &mut Vec<u32>) -> Option<()> {
+        let (hub_at, rank) = (m.to_hub as usize, m.hub_rank);
+        path.clear();
+        path.resize(m.steps() as usize + 1, 0);
+        let (mut a, mut da) = (s, m.to_hub);
+        let (mut b, mut db) = (t, m.from_hub);
+        path[0] = s;
+        *path.last_mut()? = t;
+        // The first step of each walk uses the entry the merge found.
+        if da > 0 {
+            a = self.parent_at(m.out_entry, rank, da)?;
+            da -= 1;
+            path[hub_at - da as usize] = a;
+        }
+        if db > 0 {
+            b = self.parent_at(m.in_entry, rank, db)?;
+            db -= 1;
+            path[hub_at + db as usize] = b;
+        }
+        while da > 0 || db > 0 {
+            if da > 0 {
+                a = self.parent_of(a, rank, da, false)?;
+                da -= 1;
+                path[hub_at - da as usize] = a;
+            }
+            if db > 0 {
+                b = self.parent_of(b, rank, db, true)?;
+                db -= 1;
+                path[hub_at + db as usize] = b;
+            }
+        }
+        // Both walks end on the hub: the vertex whose own entry is at distance 0.
+        let own = self.find(self.out_list(a), rank)?;
+        (a == b && dist_of(self.entries[own]) == 0).then_some(())
+    }
+}
+
+/// The checks a reader runs when asked to verify consistency: every list strictly
+/// increasing by rank with ranks below `n`, parents in range, and a distance-0 entry
+/// only for the vertex itself (its parent). `Err` names the first offending list.
+pub(crate) fn check_entries(view: &LabelView) -> Result<(), String> {
+    let n = view.n;
+    for list in 0..2 * n {
+        let range = view.range(list);
+        let (dir, v) = if list < n {
+            ("out", list)
+        } else {
+            ("in", list - n)
+        };
+        let mut prev: i64 = -1;
+        for k in range {
+            let e = view.entries[k];
+            let (rank, parent) = (rank_of(e), view.parents.get(k).copied().unwrap_or(u32::MAX));
+            if i64::from(rank) <= prev || rank as usize >= n {
+                return Err(format!(
+                    "{dir}-label of {v}: hub ranks not strictly increasing below {n} \
+                     ({rank} after {prev})"
+                ));
+            }
+            prev = i64::from(rank);
+            if parent as usize >= n || (dist_of(e) == 0) != (parent as usize == v) {
+                return Err(format!(
+                    "{dir}-label of {v}: entry for hub {rank} at distance {} has parent {parent}",
+                    dist_of(e)
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    struct Csr {
+        fwd_off: Vec<u64>,
+        fwd_tgt: Vec<u32>,
+        rev_off: Vec<u64>,
+        rev_tgt: Vec<u32>,
+    }
+
+    impl Csr {
+        fn new(n: usize, edges: &[(u32, u32)]) -> Csr {
+            let mut e = edges.to_vec();
+            e.sort_unstable();
+            e.dedup();
+            let side = |pairs: &[(u32, u32)]| {
+                let mut off = vec![0u64; n + 1];
+                for &(u, _) in pairs {
+                    off[u as usize + 1] += 1;
+                }
+                for i in 0..n {
+                    off[i + 1] += off[i];
+                }
+                (off, pairs.iter().map(|&(_, v)| v).collect::<Vec<u32>>())
+            };
+            let (fwd_off, fwd_tgt) = side(&e);
+            let mut r: Vec<(u32, u32)> = e.iter().map(|&(u, v)| (v, u)).collect();
+            r.sort_unstable();
+            let (rev_off, rev_tgt) = side(&r);
+            Csr {
+                fwd_off,
+                fwd_tgt,
+                rev_off,
+                rev_tgt,
+            }
+        }
+
+        fn fwd(&self) -> Adjacency<'_> {
+            Adjacency {
+                off: &self.fwd_off,
+                tgt: &self.fwd_tgt,
+            }
+        }
+
+        fn rev(&self) -> Adjacency<'_> {
+            Adjacency {
+                off: &self.rev_off,
+                tgt: &self.rev_tgt,
+            }
+        }
+
+        fn build(&self, budget: u64) -> Result<Labels, LabelsSkipped> {
+            build(self.fwd(), self.rev(), budget, &|_| {})
+        }
+
+        fn bfs(&self, s: usize) -> Vec<Option<u32>> {
+            let mut dist = vec![None; self.fwd_off.len() - 1];
+            dist[s] = Some(0);
+            let mut queue = std::collections::VecDeque::from([s]);
+            while let Some(u) = queue.pop_front() {
+                for &v in self.fwd().list(u) {
+                    if dist[v as usize].is_none() {
+                        dist[v as usize] = dist[u].map(|d| d + 1);
+                        queue.push_back(v as usize);
+                    }
+                }
+            }
+            dist
+        }
+    }
+
+    fn view<'a>(n: usize, l: &'a Labels) -> LabelView<'a> {
+        LabelView::new(n, &l.offsets, &l.entries, &l.parents).expect("labels present")
+    }
+
+    /// Every pair: the label distance is the BFS distance, and the plan read off the
+    /// parents is a path of exactly that many real edges from s to t.
+    fn check_all_pairs(n: usize, edges: &[(u32, u32)]) {
+        let g = Csr::new(n, edges);
+        let labels = g.build(u64::MAX).expect("labels");
+        let v = view(n, &labels);
+        check_entries(&v).expect("consistent");
+        let mut path = Vec::new();
+        for s in 0..n {
+            let truth = g.bfs(s);
+            for (t, &want) in truth.iter().enumerate() {
+                let got = v.distance(s as u32, t as u32);
+                assert_eq!(got.map(|m| m.steps()), want, "distance {s} -> {t}");
+                let Some(m) = got else { continue };
+                assert!(v.path(s as u32, t as u32, m, &mut path), "path {s} -> {t}");
+                assert_eq!(path.len() as u32, m.steps() + 1);
+                assert_eq!(
+                    (path[0], *path.last().expect("non-empty")),
+                    (s as u32, t as u32)
+                );
+                for w in path.windows(2) {
+                    assert!(
+                        g.fwd().list(w[0] as usize).contains(&w[1]),
+                        "{s} -> {t}: {} -> {} is not an edge",
+                        w[0],
+                        w[1]
+                    );
+                }
+            }
+        }
+    }
+
+    fn random_edges(seed: u64, n: usize, p: f64) -> Vec<(u32, u32)> {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let mut edges = Vec::new();
+        for u in 0..n as u32 {
+            for v in 0..n as u32 {
+                if u != v && rng.gen_bool(p) {
+                    edges.push((u, v));
+                }
+            }
+        }
+        edges
+    }
+
+    #[test]
+    fn exact_on_random_graphs_of_every_density() {
+        for (seed, n, p) in [
+            (1, 60, 0.01),
+            (2, 60, 0.03),
+            (3, 80, 0.06),
+            (4, 50, 0.3),
+            (5, 120, 0.02),
+        ] {
+            check_all_pairs(n, &random_edges(seed, n, p));
+        }
+    }
+
+    #[test]
+    fn exact_on_paths_cycles_and_empty_graphs() {
+        check_all_pairs(0, &[]);
+        check_all_pairs(1, &[]);
+        check_all_pairs(5, &[]);
+        let chain: Vec<(u32, u32)> = (0..99).map(|i| (i, i + 1)).collect();
+        check_all_pairs(100, &chain);
+        let mut cycle = chain.clone();
+        cycle.push((99, 0));
+        check_all_pairs(100, &cycle);
+        // Two ladders joined at one end: many shortest paths of equal length.
+        let mut ladder = Vec::new();
+        for i in 0..30u32 {
+            ladder.extend([(i, i + 1), (31 + i, 32 + i), (i, 32 + i), (31 + i, i + 1)]);
+        }
+        check_all_pairs(62, &ladder);
+    }
+
+    #[test]
+    fn a_distance_beyond_an_entry_is_refused() {
+        // On a chain of 600 every vertex has 255 or more vertices on one side, so the
+        // first hub's unpruned search goes deeper than an entry can hold.
+        let chain = |n: u32| (0..n - 1).map(|i| (i, i + 1)).collect::<Vec<_>>();
+        assert_eq!(
+            Csr::new(600, &chain(600)).build(u64::MAX),
+            Err(LabelsSkipped::TooFar)
+        );
+        // 255 vertices: no search goes deeper than MAX_DIST, which fits.
+        let n = MAX_DIST as usize + 1;
+        let g = Csr::new(n, &chain(n as u32));
+        let labels = g.build(u64::MAX).expect("fits");
+        let m = view(n, &labels)
+            .distance(0, n as u32 - 1)
+            .expect("reachable");
+        assert_eq!(m.steps(), MAX_DIST);
+    }
+
+    #[test]
+    fn the_budget_is_kept() {
+        let edges = random_edges(9, 200, 0.03);
+        let g = Csr::new(200, &edges);
+        let full = g.build(u64::MAX).expect("labels");
+        let bytes = full.entries.len() as u64 * BYTES_PER_ENTRY;
+        assert_eq!(g.build(bytes).as_ref(), Ok(&full));
+        assert!(matches!(
+            g.build(bytes - 1),
+            Err(LabelsSkipped::OverBudget { n: 200, .. })
+        ));
+    }
+
+    #[test]
+    fn the_build_is_deterministic() {
+        let edges = random_edges(11, 300, 0.02);
+        let g = Csr::new(300, &edges);
+        let a = g.build(u64::MAX).expect("labels");
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .expect("pool");
+        let b = pool.install(|| g.build(u64::MAX)).expect("labels");
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn damaged_labels_never_panic_or_loop() {
+        let edges = random_edges(13, 40, 0.08);
+        let g = Csr::new(40, &edges);
+        let labels = g.build(u64::MAX).expect("labels");
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        let mut path = Vec::new();
+        for _ in 0..200 {
+            let mut bad = Labels {
+                offsets: labels.offsets.clone(),
+                entries: labels.entries.clone(),
+                parents: labels.parents.clone(),
+            };
+            for _ in 0..3 {
+                let k = rng.gen_range(0..bad.entries.len());
+                match rng.gen_range(0..3) {
+                    0 => bad.entries[k] = rng.gen(),
+                    1 => bad.parents[k] = rng.gen_range(0..60),
+                    _ => {
+                        let i = rng.gen_range(0..bad.offsets.len());
+                        bad.offsets[i] = rng.gen_range(0..bad.entries.len() as u64 + 5);
+                    }
+                }
+            }
+            let v = view(40, &bad);
+            for s in 0..40 {
+                for t in 0..40 {
+                    if let Some(m) = v.distance(s, t) {
+                        let _ = v.path(s, t, m, &mut path);
+                        assert!(path.len() <= 2 * 256 + 2);
+                    }
+                }
+            }
+        }
+    }
+}
