@@ -444,6 +444,15 @@ impl<'a> LabelView<'a> {
         let (ra, rb) = (self.out_list(s), self.in_list(t));
         let (a0, b0) = (ra.start, rb.start);
         let (a, b) = (&self.entries[ra], &self.entries[rb]);
+        // Touch every cache line of both lists before the merge: these loads are
+        // independent, so their misses overlap, where the merge alone would take them
+        // one after another as it reaches each line.
+        let touch = a
+            .iter()
+            .step_by(16)
+            .chain(b.iter().step_by(16))
+            .fold(0u32, |x, &e| x ^ e);
+        std::hint::black_box(touch);
         let (mut i, mut j) = (0, 0);
         let mut best: Option<Meeting> = None;
         while i < a.len() && j < b.len() {

@@ -248,11 +248,12 @@ impl<'g> Searcher<'g> {
 
     /// Every step of `path` is an edge, from `from` to `to`.
     fn is_path(&self, path: &[u32], from: u32, to: u32) -> bool {
-        path.first() == Some(&from)
-            && path.last() == Some(&to)
-            && path
-                .windows(2)
-                .all(|w| self.graph.successors(w[0]).binary_search(&w[1]).is_ok())
+        // No early exit: the lookups are independent, and without a branch on each one
+        // the processor overlaps their cache misses.
+        let steps = path.windows(2).fold(true, |ok, w| {
+            ok & self.graph.successors(w[0]).binary_search(&w[1]).is_ok()
+        });
+        steps && path.first() == Some(&from) && path.last() == Some(&to)
     }
 
     /// Bidirectional BFS, level by level, expanding the side with the smaller frontier.
