@@ -29,7 +29,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use planner_core::graph_file::{write_graph, Graph, GraphData};
+use planner_core::graph_file::{write_graph_with_progress, Graph, GraphData, WriteOptions};
 use planner_core::mesh::Polyhedron;
 use planner_core::pipeline::{build, EdgeMethod, Progress};
 use planner_core::Gripper;
@@ -146,11 +146,26 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             configs: &built.enumeration.configs,
             edges: &built.edges,
         };
-        let summary = write_graph(&graph_path, &data)
-            .with_context(|| format!("writing {}", graph_path.display()))?;
+        let bars = Bars::new();
+        let summary =
+            write_graph_with_progress(&graph_path, &data, &WriteOptions::default(), &bars)
+                .with_context(|| format!("writing {}", graph_path.display()))?;
+        drop(bars);
+        let label_time = Duration::from_millis(summary.label_millis);
+        times.push((
+            "distance labels".into(),
+            label_time,
+            match &summary.labels_skipped {
+                None => format!(
+                    "{} entries, {} bytes: plans without a search",
+                    summary.label_entries, summary.label_bytes
+                ),
+                Some(why) => format!("none: {why}"),
+            },
+        ));
         times.push((
             "write graph file".into(),
-            w.elapsed(),
+            w.elapsed().saturating_sub(label_time),
             format!(
                 "{} bytes, {} SCCs, largest {}",
                 summary.bytes, summary.num_sccs, summary.largest_scc
@@ -287,10 +302,13 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     Ok(())
 }
 
-/// A duration for the stage table: milliseconds below a second, else seconds.
+/// A duration for the stage table: microseconds below a millisecond, milliseconds below a
+/// second, else seconds.
 fn duration(t: Duration) -> String {
     let s = t.as_secs_f64();
-    if s < 1.0 {
+    if s < 1e-3 {
+        format!("{:.1} µs", s * 1e6)
+    } else if s < 1.0 {
         format!("{:.1} ms", s * 1e3)
     } else {
         format!("{s:.2} s")
