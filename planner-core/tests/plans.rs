@@ -2,31 +2,41 @@
 
 mod common;
 
-use planner_core::graph_file::{write_graph, Graph, GraphData};
-use planner_core::pipeline::{build, EdgeMethod, Quiet};
+use planner_core::graph_file::{write_graph, Graph, GraphData, WriteSummary};
+use planner_core::pipeline::{build, Built, EdgeMethod, Quiet};
 use planner_core::search::{plan_bfs_reference, PlanError, Searcher};
 use planner_core::Polyhedron;
 use rand::{Rng, SeedableRng};
 
-#[test]
-fn plans_on_the_brute_force_graph_are_shortest_and_valid() {
-    let g = common::gripper(3, 10.0, 20);
+/// The tetrahedron's graph on `gripper`, written with the default options (labels
+/// included) into a temporary directory that lives as long as the returned guard.
+fn built_graph(
+    gripper: &planner_core::Gripper,
+    method: EdgeMethod,
+) -> (Built, tempfile::TempDir, Graph, WriteSummary) {
     let built = build(
         &Polyhedron::bundled(),
-        &g,
+        gripper,
         ("bundled", "test"),
-        EdgeMethod::Brute,
+        method,
         &Quiet,
     );
     let dir = tempfile::tempdir().expect("tempdir");
-    let path = dir.path().join("brute.graph");
+    let path = dir.path().join("test.graph");
     let data = GraphData {
         meta: &built.meta,
         configs: &built.enumeration.configs,
         edges: &built.edges,
     };
-    write_graph(&path, &data).expect("write");
+    let summary = write_graph(&path, &data).expect("write");
     let graph = Graph::open(&path).expect("open");
+    (built, dir, graph, summary)
+}
+
+#[test]
+fn plans_on_the_brute_force_graph_are_shortest_and_valid() {
+    let g = common::gripper(3, 10.0, 20);
+    let (built, _dir, graph, _) = built_graph(&g, EdgeMethod::Brute);
     assert_eq!(graph.num_edges(), built.edges.len());
     let n = graph.num_configs() as u32;
     let mut searcher = Searcher::new(&graph);
@@ -87,23 +97,9 @@ fn plan_walk(graph: &Graph, a: u32, rng: &mut rand::rngs::StdRng) -> u32 {
 /// with the bidirectional search on sampled pairs.
 #[test]
 fn distance_labels_agree_with_bfs_on_the_default_graph() {
-    let built = build(
-        &Polyhedron::bundled(),
-        &planner_core::Gripper::bundled(),
-        ("bundled", "bundled"),
-        EdgeMethod::Dominance,
-        &Quiet,
-    );
-    let dir = tempfile::tempdir().expect("tempdir");
-    let path = dir.path().join("default.graph");
-    let data = GraphData {
-        meta: &built.meta,
-        configs: &built.enumeration.configs,
-        edges: &built.edges,
-    };
-    let summary = write_graph(&path, &data).expect("write");
+    let (_, _dir, graph, summary) =
+        built_graph(&planner_core::Gripper::bundled(), EdgeMethod::Dominance);
     assert_eq!(summary.labels_skipped, None, "the default graph has labels");
-    let graph = Graph::open(&path).expect("open");
     assert!(graph.has_labels() && graph.num_label_entries() as u64 == summary.label_entries);
     let n = graph.num_configs();
     let mut labels = Searcher::new(&graph);
