@@ -44,6 +44,8 @@
 
 use rayon::prelude::*;
 use std::ops::Range;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, PoisonError};
 
 /// Most configurations a labelled graph can have: ranks are stored in 24 bits.
 pub const MAX_CONFIGS: usize = 1 << 24;
@@ -57,8 +59,16 @@ pub const BYTES_PER_ENTRY: u64 = 8;
 /// Largest batch of hubs searched in parallel.
 const MAX_BATCH: usize = 64;
 
-/// Sampled BFS trees for the hub order.
+/// Most sampled BFS trees for the hub order.
 const ORDER_SAMPLES: usize = 1024;
+
+/// Sampled trees are grown in chunks of this many, in parallel.
+const ORDER_CHUNK: usize = 64;
+
+/// Sampling stops once the trees have visited this many times the number of vertices
+/// (measured on the default graph: 64 gives labels 0.5 % larger than 1024 whole trees,
+/// 32 gives 5 % larger).
+const ORDER_VISITS_PER_VERTEX: u64 = 64;
 
 const UNSEEN: u8 = u8::MAX;
 
@@ -145,8 +155,23 @@ pub(crate) fn build(
     if n > MAX_CONFIGS {
         return Err(LabelsSkipped::TooManyConfigurations { n: n as u64 });
     }
-    let order = hub_order(fwd, rev);
     let max_entries = budget_bytes / BYTES_PER_ENTRY;
+    // Building the labels visits a vertex at least once an entry, so an order that costs
+    // more visits than the budget has entries would cost more than the labels may.
+    let order = hub_order(
+        fwd,
+        rev,
+        max_entries.min(ORDER_VISITS_PER_VERTEX * n as u64),
+    );
+    // Entries found so far, counted by the searches as they go: on a graph whose labels
+    // cannot fit, the first hubs' searches are the big ones, and waiting for the end of a
+    // batch to notice would spend most of the build on labels that will be dropped.
+    let used = AtomicU64::new(0);
+    // Search state, one per thread and kept across batches: it is O(n), and allocating it
+    // per batch (or per rayon split) would cost more than the searches on big graphs.
+    let scratch: Vec<Mutex<Scratch>> = (0..rayon::current_num_threads().max(1))
+        .map(|_| Mutex::new(Scratch::new(n)))
+        .collect();
     let mut out_labels: Vec<Vec<u32>> = vec![Vec::new(); n];
     let mut in_labels: Vec<Vec<u32>> = vec![Vec::new(); n];
     let mut out_parents: Vec<Vec<u32>> = vec![Vec::new(); n];
@@ -157,21 +182,31 @@ pub(crate) fn build(
         let end = (start + batch).min(n);
         let hits: Vec<(Vec<Hit>, Vec<Hit>)> = (start..end)
             .into_par_iter()
-            .map_init(
-                || Scratch::new(n),
-                |scratch, rank| {
-                    let root = order[rank] as usize;
-                    // Forward search: dist(root, u), recorded in in-labels; pruned by
-                    // out(root) against in(u). Backward: the mirror image.
-                    let fwd_hits = scratch.pruned_bfs(root, fwd, &out_labels[root], &in_labels)?;
-                    let bwd_hits = scratch.pruned_bfs(root, rev, &in_labels[root], &out_labels)?;
-                    Ok((fwd_hits, bwd_hits))
-                },
-            )
+            .map(|rank| {
+                let slot = rayon::current_thread_index().unwrap_or(0) % scratch.len();
+                // Each thread has its own slot, so the lock is never contended.
+                let mut scratch = scratch[slot].lock().unwrap_or_else(PoisonError::into_inner);
+                let root = order[rank] as usize;
+                // Forward search: dist(root, u), recorded in in-labels; pruned by
+                // out(root) against in(u). Backward: the mirror image.
+                let budget = Budget {
+                    used: &used,
+                    max: max_entries,
+                    hubs: start as u64,
+                    bytes: budget_bytes,
+                    n: n as u64,
+                };
+                let fwd_hits =
+                    scratch.pruned_bfs(root, fwd, &out_labels[root], &in_labels, &budget)?;
+                let bwd_hits =
+                    scratch.pruned_bfs(root, rev, &in_labels[root], &out_labels, &budget)?;
+                Ok((fwd_hits, bwd_hits))
+            })
             .collect::<Result<_, LabelsSkipped>>()?;
         for (i, (fwd_hits, bwd_hits)) in hits.into_iter().enumerate() {
             let rank = (start + i) as u32;
             total += (fwd_hits.len() + bwd_hits.len()) as u64;
+            used.store(total, Ordering::Relaxed);
             for (packed, parent) in fwd_hits {
                 let v = (packed >> 8) as usize;
                 in_labels[v].push(pack(rank, packed as u8));
@@ -211,6 +246,34 @@ pub(crate) fn build(
     Ok(labels)
 }
 
+/// The entry budget as the parallel searches of one batch see it.
+struct Budget<'a> {
+    /// Entries of the finished batches plus those the running searches have reported.
+    used: &'a AtomicU64,
+    max: u64,
+    /// For the error: hubs done before this batch, the budget, the hub count.
+    hubs: u64,
+    bytes: u64,
+    n: u64,
+}
+
+impl Budget<'_> {
+    /// Reports `k` more entries; `Err` once the total passes the budget.
+    fn spend(&self, k: u64) -> Result<(), LabelsSkipped> {
+        if self.used.fetch_add(k, Ordering::Relaxed) + k > self.max {
+            return Err(LabelsSkipped::OverBudget {
+                budget_bytes: self.bytes,
+                hubs: self.hubs,
+                n: self.n,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Entries a search finds between two reports to the shared budget.
+const REPORT_EVERY: usize = 1 << 14;
+
 /// Per-thread search state, reset after each search so it is reused without clearing.
 struct Scratch {
     /// Distance from the root's own label to each hub rank, `UNSEEN` if none.
@@ -240,6 +303,7 @@ impl Scratch {
         adj: Adjacency,
         own: &[u32],
         others: &[Vec<u32>],
+        budget: &Budget,
     ) -> Result<Vec<Hit>, LabelsSkipped> {
         for &e in own {
             self.root_dist[rank_of(e) as usize] = dist_of(e) as u8;
@@ -263,6 +327,12 @@ impl Scratch {
                 continue;
             }
             hits.push(((u as u32) << 8 | d, self.parent[u]));
+            if hits.len().is_multiple_of(REPORT_EVERY) {
+                if let Err(e) = budget.spend(REPORT_EVERY as u64) {
+                    result = Err(e);
+                    break;
+                }
+            }
             if d >= MAX_DIST {
                 // Its neighbours would be further than an entry can say.
                 if adj
@@ -297,7 +367,7 @@ impl Scratch {
 /// Vertices by decreasing importance: the total size of the subtrees under them in
 /// sampled BFS trees (alternately forwards and backwards), ties by degree, then id.
 /// Deterministic: the sample roots come from a fixed-seed generator.
-fn hub_order(fwd: Adjacency, rev: Adjacency) -> Vec<u32> {
+fn hub_order(fwd: Adjacency, rev: Adjacency, max_visits: u64) -> Vec<u32> {
     let n = fwd.len();
     let mut order: Vec<u32> = (0..n as u32).collect();
     if n == 0 {
@@ -314,53 +384,81 @@ fn hub_order(fwd: Adjacency, rev: Adjacency) -> Vec<u32> {
             (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 32) as usize % n
         })
         .collect();
-    let score = roots
-        .par_iter()
-        .enumerate()
-        .fold(
-            || (vec![0u64; n], vec![u32::MAX; n], vec![0u64; n], Vec::new()),
-            |(mut score, mut parent, mut below, mut queue), (i, &root)| {
-                let adj = if i % 2 == 0 { fwd } else { rev };
-                queue.clear();
-                queue.push(root as u32);
-                parent[root] = root as u32;
-                let mut head = 0;
-                while head < queue.len() {
-                    let u = queue[head] as usize;
-                    head += 1;
-                    for &v in adj.list(u) {
-                        if parent[v as usize] == u32::MAX {
-                            parent[v as usize] = u as u32;
-                            queue.push(v);
+    // Samples in chunks, until the trees have made `max_visits` visits (at most
+    // `ORDER_VISITS_PER_VERTEX` times the vertex count: enough for a stable order), which
+    // bounds the work on big graphs, where a single tree can span most of the graph.
+    let mut score = vec![0u64; n];
+    let mut visits = 0u64;
+    for (c, chunk) in roots.chunks(ORDER_CHUNK).enumerate() {
+        let (part, seen) = chunk
+            .par_iter()
+            .enumerate()
+            .with_min_len(ORDER_CHUNK / 4)
+            .fold(
+                || {
+                    (
+                        vec![0u64; n],
+                        vec![u32::MAX; n],
+                        vec![0u64; n],
+                        Vec::new(),
+                        0u64,
+                    )
+                },
+                |(mut score, mut parent, mut below, mut queue, seen), (i, &root)| {
+                    let adj = if (c * ORDER_CHUNK + i).is_multiple_of(2) {
+                        fwd
+                    } else {
+                        rev
+                    };
+                    queue.clear();
+                    queue.push(root as u32);
+                    parent[root] = root as u32;
+                    let mut head = 0;
+                    while head < queue.len() {
+                        let u = queue[head] as usize;
+                        head += 1;
+                        for &v in adj.list(u) {
+                            if parent[v as usize] == u32::MAX {
+                                parent[v as usize] = u as u32;
+                                queue.push(v);
+                            }
                         }
                     }
-                }
-                for &u in &queue {
-                    below[u as usize] = 1;
-                }
-                for &u in queue.iter().rev() {
-                    let (ui, p) = (u as usize, parent[u as usize] as usize);
-                    score[ui] += below[ui];
-                    if p != ui {
-                        below[p] += below[ui];
+                    for &u in &queue {
+                        below[u as usize] = 1;
                     }
-                }
-                for &u in &queue {
-                    parent[u as usize] = u32::MAX;
-                }
-                (score, parent, below, queue)
-            },
-        )
-        .map(|(score, ..)| score)
-        .reduce(
-            || vec![0u64; n],
-            |mut a, b| {
-                for (x, y) in a.iter_mut().zip(b) {
-                    *x += y;
-                }
-                a
-            },
-        );
+                    for &u in queue.iter().rev() {
+                        let (ui, p) = (u as usize, parent[u as usize] as usize);
+                        score[ui] += below[ui];
+                        if p != ui {
+                            below[p] += below[ui];
+                        }
+                    }
+                    for &u in &queue {
+                        parent[u as usize] = u32::MAX;
+                    }
+                    let seen = seen + queue.len() as u64;
+                    (score, parent, below, queue, seen)
+                },
+            )
+            .map(|(score, _, _, _, seen)| (score, seen))
+            .reduce(
+                || (vec![0u64; n], 0),
+                |(mut a, sa), (b, sb)| {
+                    for (x, y) in a.iter_mut().zip(b) {
+                        *x += y;
+                    }
+                    (a, sa + sb)
+                },
+            );
+        for (x, y) in score.iter_mut().zip(part) {
+            *x += y;
+        }
+        visits += seen;
+        if visits >= max_visits {
+            break;
+        }
+    }
     let degree = |v: usize| (fwd.list(v).len() + 1) as u64 * (rev.list(v).len() + 1) as u64;
     order.sort_by_key(|&v| {
         let v = v as usize;
