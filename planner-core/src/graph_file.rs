@@ -90,8 +90,8 @@ pub const DEFAULT_CLOSURE_BUDGET: u64 = 64 << 20;
 /// Default [`WriteOptions::label_budget_bytes`]: 256 MiB of distance labels, twice what
 /// the default graph needs. Labels grow much faster than the graph (the first hubs of a
 /// big graph label most of it), and a build notices an overrun only by building that
-/// much, so a budget far above what fits also means a long wait for nothing: 20 s on
-/// the 20x20 grid with this one, 77 s with 1 GiB.
+/// much, so a budget far above what fits also means a long wait for nothing: 18 s on
+/// the 20x20 grid with this one, 77 s with 1 GiB before the searches counted as they went.
 pub const DEFAULT_LABEL_BUDGET: u64 = 256 << 20;
 
 /// Written in the writer's byte order; a reader of the other order sees it swapped.
