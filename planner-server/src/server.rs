@@ -13,6 +13,7 @@
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, TryRecvError};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -84,7 +85,9 @@ pub struct ServerConfig {
 pub struct ServerControl {
     /// Set to stop serving; the loop finishes the request in hand and returns.
     pub shutdown: Arc<AtomicBool>,
-    /// Set to reload the graph file between two requests (cleared by the server).
+    /// Set to reload the graph file (cleared by the server): it is opened and validated on
+    /// a helper thread while the old graph keeps answering, and swapped in between two
+    /// requests.
     pub reload: Arc<AtomicBool>,
 }
 
@@ -124,6 +127,8 @@ pub struct PlannerServer {
     stats: ServerStats,
     /// Requests taken from the port and not yet answered.
     queue: VecDeque<Active>,
+    /// The reload in progress, if any.
+    loading: Option<Loading>,
     /// Graphs served so far minus one (see [`ReplyHeader::generation`]).
     generation: u64,
 }
@@ -132,8 +137,50 @@ pub struct PlannerServer {
 enum Outcome {
     /// Shut down.
     Shutdown,
-    /// A new graph was opened; serve it, then answer the Reload request (if any) from it.
-    Swap(Box<Graph>, Option<Active>),
+    /// A new graph was opened; serve it, then answer the Reload requests waiting for it.
+    Swap(Box<Graph>, Vec<Active>),
+}
+
+/// A reload in progress: the new file is opened and validated on a helper thread (for the
+/// default graph with its labels that takes about 100 ms), while this thread keeps
+/// answering from the old graph.
+struct Loading {
+    result: mpsc::Receiver<Result<Graph, String>>,
+    /// Reload requests to answer once the new graph is in (or has failed).
+    waiting: Vec<Active>,
+    /// A reload was asked for again while this one ran: the file may have changed since.
+    again: bool,
+    /// Reload requests that arrived while this one ran; the next load answers them.
+    next_waiting: Vec<Active>,
+}
+
+impl Loading {
+    fn start(path: &Path) -> Loading {
+        let (tx, rx) = mpsc::channel();
+        let path = path.to_path_buf();
+        let spawned = std::thread::Builder::new()
+            .name("graph-reload".into())
+            .spawn(move || {
+                let _ = tx.send(Graph::open(&path).map_err(|e| format!("reload failed: {e}")));
+            });
+        if let Err(e) = spawned {
+            // No thread, no reload; the receiver reports it as a failure below.
+            let (tx, rx2) = mpsc::channel();
+            let _ = tx.send(Err(format!("reload failed: cannot start a thread: {e}")));
+            return Loading {
+                result: rx2,
+                waiting: Vec::new(),
+                again: false,
+                next_waiting: Vec::new(),
+            };
+        }
+        Loading {
+            result: rx,
+            waiting: Vec::new(),
+            again: false,
+            next_waiting: Vec::new(),
+        }
+    }
 }
 
 impl PlannerServer {
@@ -179,6 +226,7 @@ impl PlannerServer {
                 ..ServerStats::default()
             },
             queue: VecDeque::new(),
+            loading: None,
             generation: 0,
         })
     }
@@ -199,12 +247,13 @@ impl PlannerServer {
                     &self.config.graph,
                     &self.node,
                     &mut self.stats,
+                    &mut self.loading,
                 );
                 ctx.serve(&self.port, control, &mut self.queue)
             };
             match outcome {
                 Outcome::Shutdown => break,
-                Outcome::Swap(graph, pending) => {
+                Outcome::Swap(graph, waiting) => {
                     self.graph = *graph;
                     self.generation += 1;
                     self.stats.reloads += 1;
@@ -214,14 +263,15 @@ impl PlannerServer {
                         hash = format_args!("{:016x}", self.graph.graph_hash()),
                         "reloaded graph"
                     );
-                    if let Some(active) = pending {
-                        let mut ctx = Ctx::new(
-                            &self.graph,
-                            self.generation,
-                            &self.config.graph,
-                            &self.node,
-                            &mut self.stats,
-                        );
+                    let mut ctx = Ctx::new(
+                        &self.graph,
+                        self.generation,
+                        &self.config.graph,
+                        &self.node,
+                        &mut self.stats,
+                        &mut self.loading,
+                    );
+                    for active in waiting {
                         let wire = *active.payload();
                         let mut header = ctx.header(&wire);
                         header.set_text(&self.config.graph.to_string_lossy(), false);
@@ -249,6 +299,7 @@ struct Ctx<'g> {
     path: &'g Path,
     node: &'g Node<ipc::Service>,
     stats: &'g mut ServerStats,
+    loading: &'g mut Option<Loading>,
     jaw_max: f64,
     num_faces: u32,
     /// Length that weighs an angle difference against a position difference in Locate.
@@ -267,6 +318,7 @@ impl<'g> Ctx<'g> {
         path: &'g Path,
         node: &'g Node<ipc::Service>,
         stats: &'g mut ServerStats,
+        loading: &'g mut Option<Loading>,
     ) -> Ctx<'g> {
         let meta = graph.meta();
         Ctx {
@@ -276,6 +328,7 @@ impl<'g> Ctx<'g> {
             path,
             node,
             stats,
+            loading,
             jaw_max: meta.gripper.jaw_max,
             num_faces: meta.object.faces.len() as u32,
             // The library's convention: half the object's size.
@@ -311,9 +364,10 @@ impl<'g> Ctx<'g> {
                 return Outcome::Shutdown;
             }
             if control.reload.swap(false, Ordering::Relaxed) {
-                if let Ok(graph) = self.try_reload() {
-                    return Outcome::Swap(Box::new(graph), None);
-                }
+                self.ask_reload(None);
+            }
+            if let Some(outcome) = self.poll_reload() {
+                return outcome;
             }
             let mut receive_failed = false;
             loop {
@@ -351,14 +405,51 @@ impl<'g> Ctx<'g> {
         }
     }
 
-    fn try_reload(&mut self) -> Result<Graph, String> {
-        match Graph::open(self.path) {
-            Ok(graph) => Ok(graph),
-            Err(e) => {
+    /// Starts a reload (or, if one is running, asks for another after it: the file may
+    /// have changed since it began). `active`, a Reload request, is answered when the load
+    /// it waits for is done.
+    fn ask_reload(&mut self, active: Option<Active>) {
+        match self.loading {
+            None => {
+                let mut loading = Loading::start(self.path);
+                loading.waiting.extend(active);
+                *self.loading = Some(loading);
+            }
+            Some(ref mut loading) => {
+                loading.again = true;
+                loading.next_waiting.extend(active);
+            }
+        }
+    }
+
+    /// Looks whether the running reload is done: a new graph ends this serving period; a
+    /// failure is told to the requests that waited for it, and the old graph stays.
+    fn poll_reload(&mut self) -> Option<Outcome> {
+        let result = match self.loading.as_ref()?.result.try_recv() {
+            Ok(r) => r,
+            Err(TryRecvError::Empty) => return None,
+            Err(TryRecvError::Disconnected) => {
+                Err("reload failed: the loading thread ended without an answer".to_string())
+            }
+        };
+        let done = self.loading.take()?;
+        if done.again {
+            let mut next = Loading::start(self.path);
+            next.waiting = done.next_waiting;
+            *self.loading = Some(next);
+        }
+        match result {
+            Ok(graph) => Some(Outcome::Swap(Box::new(graph), done.waiting)),
+            Err(reason) => {
                 self.stats.failed_reloads += 1;
-                let reason = format!("reload failed: {e}");
                 tracing::warn!("{reason}; still serving the old graph");
-                Err(reason)
+                for active in done.waiting {
+                    let wire = *active.payload();
+                    let mut header = self.header(&wire);
+                    header.set_text(&reason, true);
+                    self.error(active, header, Status::ReloadFailed, 0);
+                }
+                None
             }
         }
     }
@@ -420,14 +511,7 @@ impl<'g> Ctx<'g> {
                 header.set_text(&self.path.to_string_lossy(), false);
                 self.send(active, header, Status::Ok, 0, &[]);
             }
-            Request::Reload => match self.try_reload() {
-                Ok(graph) => return Some(Outcome::Swap(Box::new(graph), Some(active))),
-                Err(reason) => {
-                    let mut header = header;
-                    header.set_text(&reason, true);
-                    self.error(active, header, Status::ReloadFailed, 0);
-                }
-            },
+            Request::Reload => self.ask_reload(Some(active)),
         }
         None
     }
