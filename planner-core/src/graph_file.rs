@@ -77,7 +77,7 @@ pub struct GraphData<'a> {
 pub const MAGIC: [u8; 8] = *b"\x89IHMG\r\n\x1a";
 
 /// The format version this build writes and the only one it reads.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// Every section starts at a multiple of this many bytes: more than any element's
 /// alignment, so typed views over the map are always aligned, and a cache line, so that
@@ -87,7 +87,7 @@ pub const SECTION_ALIGN: usize = 64;
 /// Default size budget for the transitive-closure bitsets (see [`WriteOptions`]).
 pub const DEFAULT_CLOSURE_BUDGET: u64 = 64 << 20;
 
-/// Default [`WriteOptions::label_budget_bytes`]: 256 MiB of distance labels, twice what
+/// Default [`WriteOptions::label_budget_bytes`]: 256 MiB of distance labels, half again what
 /// the default graph needs. Labels grow much faster than the graph (the first hubs of a
 /// big graph label most of it), and a build notices an overrun only by building that
 /// much, so a budget far above what fits also means a long wait for nothing: 18 s on
@@ -195,7 +195,7 @@ impl WccInfo {
     }
 }
 
-/// The sections of a version-2 file, in the order the writer lays them out.
+/// The sections of a version-3 file, in the order the writer lays them out.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Kind {
     Meta,
@@ -482,7 +482,7 @@ pub fn write_graph(path: &Path, data: &GraphData) -> Result<WriteSummary, GraphF
 /// Cost: O(n + m) for the CSR and components, O(m log m) for the condensation, and
 /// O(Σ edges × row words) for the closure bitsets, whose size [`WriteOptions`] bounds.
 ///
-/// The distance labels cost far more than the rest: about 10 s and 120 MB for the
+/// The distance labels cost far more than the rest: about 10 s and 180 MB for the
 /// default graph (`docs/graph-format.md`); [`WriteOptions::label_budget_bytes`] bounds
 /// them and [`write_graph_with_progress`] reports on them.
 pub fn write_graph_with(
@@ -1745,10 +1745,11 @@ fn validate(bytes: &[u8], path: &Path, opts: &OpenOptions) -> Result<Validated, 
                 }
             }
             None if kind == Kind::LabelParents => {
-                if len != label_entries_len {
+                let want = label_entries_len.checked_mul(2);
+                if want != Some(len) {
                     return Err(corrupt(
                         kind.name(),
-                        format!("length {len} bytes, expected {label_entries_len} (one u32 parent per label entry)"),
+                        format!("length {len} bytes, expected {} (one u64 parent link per label entry)", 2 * label_entries_len),
                     ));
                 }
             }
@@ -1874,7 +1875,7 @@ fn validate(bytes: &[u8], path: &Path, opts: &OpenOptions) -> Result<Validated, 
     let closure: &[u64] = cast(bytes, &sections, Kind::Closure, &corrupt)?;
     let label_offsets: &[u64] = cast(bytes, &sections, Kind::LabelOffsets, &corrupt)?;
     let label_entries: &[u32] = cast(bytes, &sections, Kind::LabelEntries, &corrupt)?;
-    let label_parents: &[u32] = cast(bytes, &sections, Kind::LabelParents, &corrupt)?;
+    let label_parents: &[u64] = cast(bytes, &sections, Kind::LabelParents, &corrupt)?;
 
     let views = Views {
         configs,
@@ -1916,7 +1917,7 @@ struct Views<'a> {
     closure: &'a [u64],
     label_offsets: &'a [u64],
     label_entries: &'a [u32],
-    label_parents: &'a [u32],
+    label_parents: &'a [u64],
 }
 
 /// Offsets start at 0, never decrease and end at the number of targets.
@@ -2796,17 +2797,17 @@ mod tests {
             Err(e @ GraphFileError::ByteOrder { .. }) => assert!(e.to_string().contains("damaged")),
             other => panic!("{:?}", other.map(|_| ())),
         }
-        // A version-1 file (before distance labels) is refused by name.
-        match mutate(&|b| put_u32(b, 12, 1)) {
+        // A version-2 file (parents without links) is refused by name.
+        match mutate(&|b| put_u32(b, 12, 2)) {
             Err(
                 e @ GraphFileError::UnsupportedVersion {
-                    found: 1,
-                    expected: 2,
+                    found: 2,
+                    expected: 3,
                     ..
                 },
             ) => {
                 assert!(
-                    e.to_string().contains("version 2") && e.to_string().contains("version 1"),
+                    e.to_string().contains("version 3") && e.to_string().contains("version 2"),
                     "{e}"
                 )
             }
@@ -3294,9 +3295,16 @@ mod tests {
                 false,
             ),
             (
+                "link out of the parent's list",
+                Kind::LabelParents,
+                Box::new(move |b| put_u32(b, lp.start + 8 * second + 4, u32::MAX)),
+                "label_entries",
+                false,
+            ),
+            (
                 "parent out of range",
                 Kind::LabelParents,
-                Box::new(move |b| put_u32(b, lp.start + 4 * second, n as u32)),
+                Box::new(move |b| put_u32(b, lp.start + 8 * second, n as u32)),
                 "label_entries",
                 false,
             ),

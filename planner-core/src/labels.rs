@@ -23,16 +23,17 @@
 //! **Parents.** Each entry also records the vertex its hub's search came from: for an
 //! out-label entry `(h, d)` of `v`, the successor of `v` one step nearer to `h`; for an
 //! in-label entry, the predecessor. That vertex was expanded by the same search (pruned
-//! vertices are never expanded), so it has an entry for `h` at `d - 1`: a plan is read off
-//! by following parents from `s` forwards to the hub and from `t` backwards to it, one
-//! label scan a step.
+//! vertices are never expanded), so it has an entry for `h` at `d - 1`, and the link
+//! names that entry too: a plan is read off by following links from `s` forwards to the
+//! hub and from `t` backwards to it, one load a step.
 //!
 //! **Encoding.** An entry is one `u32`, `rank << 8 | dist`: ranks below 2^24, distances
 //! at most [`MAX_DIST`]. Each list is sorted by rank, which is also the order in which
 //! the build appends to it. A vertex's lists are `entries[offsets[v]..offsets[v + 1]]`
-//! (out) and `entries[offsets[n + v]..offsets[n + v + 1]]` (in); `parents` runs parallel
-//! to `entries`. The graph file stores these three arrays as they are
-//! (`docs/graph-format.md`).
+//! (out) and `entries[offsets[n + v]..offsets[n + v + 1]]` (in). `parents` runs parallel
+//! to `entries`, one `u64` link each: the parent vertex in the low half, the index (in
+//! `entries`) of the parent's entry for the same hub in the high half. The graph file
+//! stores these three arrays as they are (`docs/graph-format.md`).
 //!
 //! **Parallel build.** Hubs are processed in batches (1, 2, 4, … up to 64) whose
 //! searches run in parallel and prune with the labels of earlier batches only. A search
@@ -53,8 +54,8 @@ pub const MAX_CONFIGS: usize = 1 << 24;
 /// Longest distance an entry can hold (8 bits, 255 is the build's "unvisited").
 pub const MAX_DIST: u32 = 254;
 
-/// Bytes per label entry in the file: the packed entry and its parent.
-pub const BYTES_PER_ENTRY: u64 = 8;
+/// Bytes per label entry in the file: the packed entry (4) and its parent link (8).
+pub const BYTES_PER_ENTRY: u64 = 12;
 
 /// Largest batch of hubs searched in parallel.
 const MAX_BATCH: usize = 64;
@@ -124,7 +125,7 @@ impl<'a> Adjacency<'a> {
 pub(crate) struct Labels {
     pub(crate) offsets: Vec<u64>,
     pub(crate) entries: Vec<u32>,
-    pub(crate) parents: Vec<u32>,
+    pub(crate) parents: Vec<u64>,
 }
 
 fn pack(rank: u32, dist: u8) -> u32 {
@@ -155,7 +156,8 @@ pub(crate) fn build(
     if n > MAX_CONFIGS {
         return Err(LabelsSkipped::TooManyConfigurations { n: n as u64 });
     }
-    let max_entries = budget_bytes / BYTES_PER_ENTRY;
+    // Entry indices are stored in 32 bits.
+    let max_entries = (budget_bytes / BYTES_PER_ENTRY).min(u64::from(u32::MAX));
     // Building the labels visits a vertex at least once an entry, so an order that costs
     // more visits than the budget has entries would cost more than the labels may.
     let order = hub_order(
@@ -174,8 +176,13 @@ pub(crate) fn build(
         .collect();
     let mut out_labels: Vec<Vec<u32>> = vec![Vec::new(); n];
     let mut in_labels: Vec<Vec<u32>> = vec![Vec::new(); n];
-    let mut out_parents: Vec<Vec<u32>> = vec![Vec::new(); n];
-    let mut in_parents: Vec<Vec<u32>> = vec![Vec::new(); n];
+    // Per entry: the parent vertex, and (high half) the index of the parent's entry for the
+    // same hub within the parent's list, made global when the lists are laid out.
+    let mut out_parents: Vec<Vec<u64>> = vec![Vec::new(); n];
+    let mut in_parents: Vec<Vec<u64>> = vec![Vec::new(); n];
+    // Where the current hub's entry of each vertex sits in its list. A parent is expanded
+    // before the vertices it discovers, so its entry is always made (and this set) first.
+    let mut local = vec![0u32; n];
     let mut total = 0u64;
     let (mut start, mut batch) = (0usize, 1usize);
     while start < n {
@@ -207,15 +214,16 @@ pub(crate) fn build(
             let rank = (start + i) as u32;
             total += (fwd_hits.len() + bwd_hits.len()) as u64;
             used.store(total, Ordering::Relaxed);
-            for (packed, parent) in fwd_hits {
-                let v = (packed >> 8) as usize;
-                in_labels[v].push(pack(rank, packed as u8));
-                in_parents[v].push(parent);
-            }
-            for (packed, parent) in bwd_hits {
-                let v = (packed >> 8) as usize;
-                out_labels[v].push(pack(rank, packed as u8));
-                out_parents[v].push(parent);
+            for (hits, lists, parents) in [
+                (fwd_hits, &mut in_labels, &mut in_parents),
+                (bwd_hits, &mut out_labels, &mut out_parents),
+            ] {
+                for (packed, parent) in hits {
+                    let v = (packed >> 8) as usize;
+                    local[v] = lists[v].len() as u32;
+                    lists[v].push(pack(rank, packed as u8));
+                    parents[v].push(u64::from(local[parent as usize]) << 32 | u64::from(parent));
+                }
             }
         }
         if total > max_entries {
@@ -236,11 +244,16 @@ pub(crate) fn build(
         parents: Vec::with_capacity(total as usize),
     };
     labels.offsets.push(0);
-    for (lists, parents) in [(&out_labels, &out_parents), (&in_labels, &in_parents)] {
-        for (list, par) in lists.iter().zip(parents.iter()) {
+    for list in out_labels.iter().chain(&in_labels) {
+        labels.offsets.push(labels.offsets[labels.offsets.len() - 1] + list.len() as u64);
+    }
+    for (base, lists, parents) in [(0, &out_labels, &out_parents), (n, &in_labels, &in_parents)] {
+        for (list, links) in lists.iter().zip(parents.iter()) {
             labels.entries.extend_from_slice(list);
-            labels.parents.extend_from_slice(par);
-            labels.offsets.push(labels.entries.len() as u64);
+            labels.parents.extend(links.iter().map(|&link| {
+                let (parent, at) = (link as u32, link >> 32);
+                (labels.offsets[base + parent as usize] + at) << 32 | u64::from(parent)
+            }));
         }
     }
     Ok(labels)
@@ -495,7 +508,7 @@ pub(crate) struct LabelView<'a> {
     n: usize,
     offsets: &'a [u64],
     entries: &'a [u32],
-    parents: &'a [u32],
+    parents: &'a [u64],
 }
 
 impl<'a> LabelView<'a> {
@@ -504,7 +517,7 @@ impl<'a> LabelView<'a> {
         n: usize,
         offsets: &'a [u64],
         entries: &'a [u32],
-        parents: &'a [u32],
+        parents: &'a [u64],
     ) -> Option<LabelView<'a>> {
         (!offsets.is_empty()).then_some(LabelView {
             n,
@@ -574,44 +587,24 @@ impl<'a> LabelView<'a> {
         best
     }
 
-    /// The entry for hub `rank` in the list `range`: its index, if present.
-    fn find(&self, range: Range<usize>, rank: u32) -> Option<usize> {
-        // Lists are sorted by rank and a plan's hub is usually an important one, near
-        // the front (23 entries in on average on the default graph): a forward scan
-        // touches a cache line or two where a binary search would touch seven.
-        let start = range.start;
-        self.entries[range]
-            .iter()
-            .position(|&e| rank_of(e) >= rank)
-            .map(|i| start + i)
-            .filter(|&k| rank_of(self.entries[k]) == rank)
-    }
-
-    /// The parent recorded in entry `k`, which must be for hub `rank` at distance `dist`;
-    /// `None` if it is not (damaged labels).
-    fn parent_at(&self, k: usize, rank: u32, dist: u32) -> Option<u32> {
+    /// The parent recorded in entry `k`, which must be for hub `rank` at distance `dist`,
+    /// and the index of the parent's own entry for that hub; `None` if the entry is not
+    /// what it should be (damaged labels).
+    fn parent_at(&self, k: usize, rank: u32, dist: u32) -> Option<(u32, usize)> {
         let e = *self.entries.get(k)?;
-        let p = *self.parents.get(k)?;
-        (rank_of(e) == rank && dist_of(e) == dist && (p as usize) < self.n).then_some(p)
-    }
-
-    /// The next vertex from `v` towards the hub `rank`, `dist` steps away.
-    fn parent_of(&self, v: u32, rank: u32, dist: u32, inward: bool) -> Option<u32> {
-        let list = if inward {
-            self.in_list(v)
-        } else {
-            self.out_list(v)
-        };
-        self.parent_at(self.find(list, rank)?, rank, dist)
+        let link = *self.parents.get(k)?;
+        let (p, next) = (link as u32, (link >> 32) as usize);
+        (rank_of(e) == rank && dist_of(e) == dist && (p as usize) < self.n).then_some((p, next))
     }
 
     /// Writes a shortest plan from `s` to `t` through `m` into `path` (start and goal
     /// included). `false` if the labels do not hold the chains they should (a damaged
     /// file); `path` is then unspecified.
     ///
-    /// The walk from `s` to the hub and the one from `t` back to it are independent
-    /// chains of dependent loads; taking them in lock-step lets the processor overlap
-    /// their cache misses.
+    /// Each step is one load: an entry's link names the parent and the parent's entry for
+    /// the same hub. The walk from `s` to the hub and the one from `t` back to it are
+    /// independent chains of such loads; taking them in lock-step lets the processor
+    /// overlap their cache misses.
     pub(crate) fn path(&self, s: u32, t: u32, m: Meeting, path: &mut Vec<u32>) -> bool {
         self.walk_both(s, t, m, path).is_some()
     }
@@ -620,55 +613,50 @@ impl<'a> LabelView<'a> {
         let (hub_at, rank) = (m.to_hub as usize, m.hub_rank);
         path.clear();
         path.resize(m.steps() as usize + 1, 0);
-        let (mut a, mut da) = (s, m.to_hub);
-        let (mut b, mut db) = (t, m.from_hub);
+        let (mut a, mut ka, mut da) = (s, m.out_entry, m.to_hub);
+        let (mut b, mut kb, mut db) = (t, m.in_entry, m.from_hub);
         path[0] = s;
         *path.last_mut()? = t;
-        // The first step of each walk uses the entry the merge found.
-        if da > 0 {
-            a = self.parent_at(m.out_entry, rank, da)?;
-            da -= 1;
-            path[hub_at - da as usize] = a;
-        }
-        if db > 0 {
-            b = self.parent_at(m.in_entry, rank, db)?;
-            db -= 1;
-            path[hub_at + db as usize] = b;
-        }
         while da > 0 || db > 0 {
             if da > 0 {
-                a = self.parent_of(a, rank, da, false)?;
+                (a, ka) = self.parent_at(ka, rank, da)?;
                 da -= 1;
                 path[hub_at - da as usize] = a;
             }
             if db > 0 {
-                b = self.parent_of(b, rank, db, true)?;
+                (b, kb) = self.parent_at(kb, rank, db)?;
                 db -= 1;
                 path[hub_at + db as usize] = b;
             }
         }
-        // Both walks end on the hub: the vertex whose own entry is at distance 0.
-        let own = self.find(self.out_list(a), rank)?;
-        (a == b && dist_of(self.entries[own]) == 0).then_some(())
+        // Both walks end on the hub, at its own entry (distance 0, its own parent).
+        let (pa, _) = self.parent_at(ka, rank, 0)?;
+        let (pb, _) = self.parent_at(kb, rank, 0)?;
+        (a == b && pa == a && pb == b).then_some(())
     }
 }
 
 /// The checks a reader runs when asked to verify consistency: every list strictly
-/// increasing by rank with ranks below `n`, parents in range, and a distance-0 entry
-/// only for the vertex itself (its parent). `Err` names the first offending list.
+/// increasing by rank with ranks below `n`, every link into its parent's list, and a
+/// distance-0 entry only for the vertex itself (linking to itself). `Err` names the
+/// first offending list. Whether a link's target is for the same hub one step nearer is
+/// not checked here (a random read per entry); the walk checks it at every step.
 pub(crate) fn check_entries(view: &LabelView) -> Result<(), String> {
     let n = view.n;
+    let total = view.entries.len();
     for list in 0..2 * n {
         let range = view.range(list);
-        let (dir, v) = if list < n {
-            ("out", list)
+        let (dir, v, base) = if list < n {
+            ("out", list, 0)
         } else {
-            ("in", list - n)
+            ("in", list - n, n)
         };
         let mut prev: i64 = -1;
         for k in range {
             let e = view.entries[k];
-            let (rank, parent) = (rank_of(e), view.parents.get(k).copied().unwrap_or(u32::MAX));
+            let rank = rank_of(e);
+            let link = view.parents.get(k).copied().unwrap_or(u64::MAX);
+            let (parent, at) = (link as u32 as usize, (link >> 32) as usize);
             if i64::from(rank) <= prev || rank as usize >= n {
                 return Err(format!(
                     "{dir}-label of {v}: hub ranks not strictly increasing below {n} \
@@ -676,9 +664,12 @@ pub(crate) fn check_entries(view: &LabelView) -> Result<(), String> {
                 ));
             }
             prev = i64::from(rank);
-            if parent as usize >= n || (dist_of(e) == 0) != (parent as usize == v) {
+            let own = dist_of(e) == 0;
+            let in_parent_list = parent < n && view.range(base + parent).contains(&at);
+            if !in_parent_list || own != (parent == v && at == k) || at >= total {
                 return Err(format!(
-                    "{dir}-label of {v}: entry for hub {rank} at distance {} has parent {parent}",
+                    "{dir}-label of {v}: entry for hub {rank} at distance {} links to entry \
+                     {at} of {parent}",
                     dist_of(e)
                 ));
             }
@@ -902,7 +893,7 @@ mod tests {
                 let k = rng.gen_range(0..bad.entries.len());
                 match rng.gen_range(0..3) {
                     0 => bad.entries[k] = rng.gen(),
-                    1 => bad.parents[k] = rng.gen_range(0..60),
+                    1 => bad.parents[k] = rng.gen_range(0..60) | rng.gen::<u64>() << 32,
                     _ => {
                         let i = rng.gen_range(0..bad.offsets.len());
                         bad.offsets[i] = rng.gen_range(0..bad.entries.len() as u64 + 5);

@@ -18,7 +18,7 @@
 //!    between the two ends in topological order.
 //!
 //! Both give shortest plans; where several plans are shortest they may pick different
-//! ones. Measured on the default graph: about 4 µs a reachable pair with labels, about
+//! ones. Measured on the default graph: about 3 µs a reachable pair with labels, about
 //! 100 µs by search (`cargo bench -p planner-core --bench search`).
 //!
 //! [`plan_bfs_reference`] is the plain one-directional BFS the tests compare against.

@@ -43,7 +43,7 @@ pub struct BuildArgs {
     #[arg(long)]
     pub json: bool,
     /// Write no distance labels: a smaller file and a much faster build, but every plan
-    /// is then a search (about 100 µs instead of 4 µs on the default graph).
+    /// is then a search (about 100 µs instead of 3 µs on the default graph).
     #[arg(long)]
     pub no_labels: bool,
     /// Most MiB the distance labels may take; past it the file gets none (never part).
