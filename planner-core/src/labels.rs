@@ -245,7 +245,9 @@ pub(crate) fn build(
     };
     labels.offsets.push(0);
     for list in out_labels.iter().chain(&in_labels) {
-        labels.offsets.push(labels.offsets[labels.offsets.len() - 1] + list.len() as u64);
+        labels
+            .offsets
+            .push(labels.offsets[labels.offsets.len() - 1] + list.len() as u64);
     }
     for (base, lists, parents) in [(0, &out_labels, &out_parents), (n, &in_labels, &in_parents)] {
         for (list, links) in lists.iter().zip(parents.iter()) {
