@@ -47,6 +47,7 @@ pub struct BuildArgs {
     #[arg(long)]
     pub no_labels: bool,
     /// Most MiB the distance labels may take; past it the file gets none (never part).
+    /// 0 is the same as --no-labels.
     #[arg(long, value_name = "MIB", default_value_t = DEFAULT_LABEL_BUDGET >> 20)]
     pub label_budget_mib: u64,
 }
@@ -127,7 +128,7 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
         label_budget_bytes: if args.no_labels {
             0
         } else {
-            args.label_budget_mib.saturating_mul(1 << 20).max(1)
+            args.label_budget_mib.saturating_mul(1 << 20)
         },
         ..WriteOptions::default()
     };

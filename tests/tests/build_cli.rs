@@ -1,0 +1,82 @@
+//! `planner build` as a user runs it: the distance-label options, checked through the
+//! JSON summary and the file it writes.
+//!
+//! Needs the release binaries (`cargo build --release --workspace --bins`), or
+//! `PLANNER_BIN`.
+
+use planner_core::graph_file::Graph;
+use std::path::Path;
+use std::process::Command;
+
+/// Runs `planner build` on a small 3x3 gripper with `extra` arguments; the JSON summary.
+fn build(dir: &Path, name: &str, extra: &[&str]) -> serde_json::Value {
+    let gripper = dir.join("g3.toml");
+    std::fs::write(
+        &gripper,
+        "grid = [3, 3]\npitch = 10.0\npin_radius = 1.0\nheight_step = 4.0\n\
+         max_extension = 20\njaw_min = 0.0\njaw_max = 100.0\njaw_speed = 20.0\n\
+         pin_speed = 10.0\napproach_speed = 2.0\n",
+    )
+    .expect("write gripper");
+    let out = dir.join(name);
+    let mut args = vec![
+        "build".to_string(),
+        "--gripper".into(),
+        gripper.display().to_string(),
+        "--out".into(),
+        out.display().to_string(),
+        "--json".into(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let run = Command::new(e2e_tests::release_bin("planner", "PLANNER_BIN"))
+        .args(&args)
+        .output()
+        .expect("run planner build");
+    assert!(
+        run.status.success(),
+        "planner build {args:?} failed: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    serde_json::from_slice(&run.stdout).expect("JSON summary")
+}
+
+#[test]
+fn labels_by_default_none_on_request_and_never_part_of_them() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let with = build(dir.path(), "with.graph", &[]);
+    let entries = with["label_entries"].as_u64().expect("label_entries");
+    assert!(entries > 0, "{with}");
+    assert!(with["labels_skipped"].is_null(), "{with}");
+    let g = Graph::open(&dir.path().join("with.graph")).expect("open");
+    assert!(g.has_labels());
+    assert_eq!(g.num_label_entries() as u64, entries);
+
+    for (name, extra) in [
+        ("none.graph", &["--no-labels"][..]),
+        ("zero.graph", &["--label-budget-mib", "0"][..]),
+    ] {
+        let without = build(dir.path(), name, extra);
+        assert_eq!(without["label_entries"].as_u64(), Some(0), "{without}");
+        let why = without["labels_skipped"].as_str().expect("a reason");
+        assert!(why.contains("not asked for"), "{why}");
+        let g = Graph::open(&dir.path().join(name)).expect("open");
+        assert!(!g.has_labels());
+        // The same graph otherwise: the labels are only an index.
+        assert_eq!(without["edges"], with["edges"]);
+        assert_eq!(without["configurations"], with["configurations"]);
+    }
+
+    // A budget below what the labels need: none at all, with the reason, not a part.
+    let need_mib = with["label_bytes"].as_u64().expect("label_bytes") >> 20;
+    assert!(
+        need_mib >= 2,
+        "the test graph's labels should need more than 1 MiB: {with}"
+    );
+    let small = build(dir.path(), "small.graph", &["--label-budget-mib", "1"]);
+    assert_eq!(small["label_entries"].as_u64(), Some(0), "{small}");
+    let why = small["labels_skipped"].as_str().expect("a reason");
+    assert!(why.contains("budget"), "{why}");
+    assert!(!Graph::open(&dir.path().join("small.graph"))
+        .expect("open")
+        .has_labels());
+}
