@@ -157,6 +157,7 @@ struct Loading {
 impl Loading {
     fn start(path: &Path) -> Loading {
         let (tx, rx) = mpsc::channel();
+        let on_failure = tx.clone();
         let path = path.to_path_buf();
         let spawned = std::thread::Builder::new()
             .name("graph-reload".into())
@@ -164,15 +165,8 @@ impl Loading {
                 let _ = tx.send(Graph::open(&path).map_err(|e| format!("reload failed: {e}")));
             });
         if let Err(e) = spawned {
-            // No thread, no reload; the receiver reports it as a failure below.
-            let (tx, rx2) = mpsc::channel();
-            let _ = tx.send(Err(format!("reload failed: cannot start a thread: {e}")));
-            return Loading {
-                result: rx2,
-                waiting: Vec::new(),
-                again: false,
-                next_waiting: Vec::new(),
-            };
+            // No thread, no reload: reported like any failed one.
+            let _ = on_failure.send(Err(format!("reload failed: cannot start a thread: {e}")));
         }
         Loading {
             result: rx,
