@@ -500,6 +500,29 @@ impl Meeting {
     }
 }
 
+/// A hint that `slice[i]` will be read soon (nothing, for an index out of bounds, or
+/// where there is no prefetch instruction).
+#[inline(always)]
+fn prefetch<T>(slice: &[T], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(x) = slice.get(i) {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        // SAFETY: SSE, which the instruction needs, is part of the x86_64 baseline; a
+        // prefetch reads nothing into the program and cannot fault, and the address is
+        // that of a live element anyway.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (slice, i);
+}
+
+/// Where the two label lists of a query are ([`LabelView::lists`]).
+#[derive(Clone, Debug)]
+pub(crate) struct Lists {
+    out: Range<usize>,
+    into: Range<usize>,
+}
+
 /// Labels viewed in place (from a graph file or from [`Labels`]).
 ///
 /// Every method is safe on any bytes: lists are bounds-checked slices and walks stop
@@ -552,36 +575,88 @@ impl<'a> LabelView<'a> {
     }
 
     /// The shortest distance from `s` to `t` and a hub on a shortest plan; `None` when
-    /// no plan exists.
+    /// no plan exists. (The search takes the two steps apart; tests ask this way.)
+    #[cfg(test)]
     pub(crate) fn distance(&self, s: u32, t: u32) -> Option<Meeting> {
-        let (ra, rb) = (self.out_list(s), self.in_list(t));
-        let (a0, b0) = (ra.start, rb.start);
-        let (a, b) = (&self.entries[ra], &self.entries[rb]);
-        // Touch every cache line of both lists before the merge: these loads are
-        // independent, so their misses overlap, where the merge alone would take them
-        // one after another as it reaches each line.
-        let touch = a
-            .iter()
+        self.meet(self.lists(s, t))
+    }
+
+    /// Asks the processor to fetch where `s`'s out-label and `t`'s in-label start, and
+    /// returns at once: the caller's next loads overlap with these.
+    pub(crate) fn prefetch(&self, s: u32, t: u32) {
+        prefetch(self.offsets, s as usize);
+        prefetch(self.offsets, self.n + t as usize);
+    }
+
+    /// Where `s`'s out-label and `t`'s in-label are, with every cache line of both asked
+    /// for: those loads are independent, so their misses overlap, where the merge alone
+    /// would take them one after another as it reaches each line.
+    pub(crate) fn lists(&self, s: u32, t: u32) -> Lists {
+        let lists = Lists {
+            out: self.out_list(s),
+            into: self.in_list(t),
+        };
+        for k in lists
+            .out
+            .clone()
             .step_by(16)
-            .chain(b.iter().step_by(16))
-            .fold(0u32, |x, &e| x ^ e);
-        std::hint::black_box(touch);
-        let (mut i, mut j) = (0, 0);
+            .chain(lists.into.clone().step_by(16))
+        {
+            prefetch(self.entries, k);
+        }
+        lists
+    }
+
+    /// The shortest distance through a hub common to both lists, and that hub; `None`
+    /// when they share none. Of several hubs on shortest plans, the one of lowest rank.
+    ///
+    /// A merge of two rank-sorted lists, four entries of each at a time: the sixteen
+    /// comparisons of two blocks are independent, where an entry-by-entry merge waits on
+    /// each load and comparison before the next. The block whose last rank is smaller
+    /// moves on (both, on a tie): every hub of that block that is in the other list at
+    /// all is in the other's current block, since the other list's later blocks hold
+    /// larger ranks and its earlier ones have been compared already. Hubs are therefore
+    /// found in increasing rank, as in a plain merge, so the result is the same.
+    pub(crate) fn meet(&self, lists: Lists) -> Option<Meeting> {
+        const BLOCK: usize = 4;
+        let (a0, b0) = (lists.out.start, lists.into.start);
+        let (a, b) = (&self.entries[lists.out], &self.entries[lists.into]);
         let mut best: Option<Meeting> = None;
-        while i < a.len() && j < b.len() {
+        let mut consider = |i: usize, j: usize| {
             let (x, y) = (a[i], b[j]);
-            let (rx, ry) = (rank_of(x), rank_of(y));
-            if rx == ry {
-                let steps = dist_of(x) + dist_of(y);
-                if best.is_none_or(|m| steps < m.steps()) {
-                    best = Some(Meeting {
-                        hub_rank: rx,
-                        to_hub: dist_of(x),
-                        from_hub: dist_of(y),
-                        out_entry: a0 + i,
-                        in_entry: b0 + j,
-                    });
+            let steps = dist_of(x) + dist_of(y);
+            if best.is_none_or(|m| steps < m.steps()) {
+                best = Some(Meeting {
+                    hub_rank: rank_of(x),
+                    to_hub: dist_of(x),
+                    from_hub: dist_of(y),
+                    out_entry: a0 + i,
+                    in_entry: b0 + j,
+                });
+            }
+        };
+        let (mut i, mut j) = (0, 0);
+        while i + BLOCK <= a.len() && j + BLOCK <= b.len() {
+            let ra: [u32; BLOCK] = std::array::from_fn(|k| rank_of(a[i + k]));
+            let rb: [u32; BLOCK] = std::array::from_fn(|k| rank_of(b[j + k]));
+            let hit = ra.iter().fold(false, |h, &x| {
+                h | rb.iter().fold(false, |h, &y| h | (x == y))
+            });
+            if hit {
+                for (ka, &x) in ra.iter().enumerate() {
+                    if let Some(kb) = rb.iter().position(|&y| y == x) {
+                        consider(i + ka, j + kb);
+                    }
                 }
+            }
+            let (last_a, last_b) = (ra[BLOCK - 1], rb[BLOCK - 1]);
+            i += BLOCK * usize::from(last_a <= last_b);
+            j += BLOCK * usize::from(last_b <= last_a);
+        }
+        while i < a.len() && j < b.len() {
+            let (rx, ry) = (rank_of(a[i]), rank_of(b[j]));
+            if rx == ry {
+                consider(i, j);
             }
             i += usize::from(rx <= ry);
             j += usize::from(ry <= rx);
@@ -831,6 +906,49 @@ mod tests {
             ladder.extend([(i, i + 1), (31 + i, 32 + i), (i, 32 + i), (31 + i, i + 1)]);
         }
         check_all_pairs(62, &ladder);
+    }
+
+    /// The plain entry-by-entry merge the block merge must agree with.
+    fn merge_reference(a: &[u32], b: &[u32], b0: usize) -> Option<Meeting> {
+        let (mut i, mut j) = (0, 0);
+        let mut best: Option<Meeting> = None;
+        while i < a.len() && j < b.len() {
+            let (rx, ry) = (rank_of(a[i]), rank_of(b[j]));
+            let steps = dist_of(a[i]) + dist_of(b[j]);
+            if rx == ry && best.is_none_or(|m| steps < m.steps()) {
+                best = Some(Meeting {
+                    hub_rank: rx,
+                    to_hub: dist_of(a[i]),
+                    from_hub: dist_of(b[j]),
+                    out_entry: i,
+                    in_entry: b0 + j,
+                });
+            }
+            i += usize::from(rx <= ry);
+            j += usize::from(ry <= rx);
+        }
+        best
+    }
+
+    proptest::proptest! {
+        /// Lists of every length around the block size, sharing many hubs (with tied
+        /// distances) or none.
+        #[test]
+        fn the_block_merge_is_the_plain_merge(
+            out in proptest::collection::btree_map(0u32..64, 0u8..4, 0..40),
+            into in proptest::collection::btree_map(0u32..64, 0u8..4, 0..40),
+        ) {
+            let pack_all = |m: &std::collections::BTreeMap<u32, u8>| -> Vec<u32> {
+                m.iter().map(|(&r, &d)| pack(r, d)).collect()
+            };
+            let (a, b) = (pack_all(&out), pack_all(&into));
+            let entries: Vec<u32> = a.iter().chain(&b).copied().collect();
+            // One vertex: its out-list, then its in-list.
+            let offsets = [0, a.len() as u64, entries.len() as u64];
+            let parents = vec![0u64; entries.len()];
+            let view = LabelView::new(1, &offsets, &entries, &parents).expect("labels");
+            proptest::prop_assert_eq!(view.distance(0, 0), merge_reference(&a, &b, a.len()));
+        }
     }
 
     #[test]

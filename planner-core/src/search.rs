@@ -175,6 +175,13 @@ impl<'g> Searcher<'g> {
     /// [`Searcher::check_reachable`], telling also whether the index decided (`true`:
     /// reachable for sure) or only failed to refute (`false`).
     fn reach_verdict(&self, from: u32, to: u32) -> Result<bool, PlanError> {
+        self.component_verdict(from, to)?;
+        self.order_verdict(from, to)
+    }
+
+    /// The cheap half of the index: ids, base faces, weakly connected components (one
+    /// load per end each).
+    fn component_verdict(&self, from: u32, to: u32) -> Result<(), PlanError> {
         let g = self.graph;
         let len = g.len();
         let (Some(cf), Some(ct)) = (g.config(from), g.config(to)) else {
@@ -182,17 +189,26 @@ impl<'g> Searcher<'g> {
             return Err(PlanError::UnknownConfig { id, len });
         };
         if from == to {
-            return Ok(true);
+            return Ok(());
         }
         if cf.base_face != ct.base_face {
             return Err(Unreachable::OtherBaseFace.into());
         }
-        let scc = g.scc_ids();
         let wcc = g.wcc_ids();
         if wcc[from as usize] != wcc[to as usize] {
             return Err(Unreachable::OtherComponent.into());
         }
-        match g.scc_reaches(scc[from as usize], scc[to as usize]) {
+        Ok(())
+    }
+
+    /// The rest of the index, for two ends of one component: the SCC condensation's
+    /// order and closure (a few dependent loads).
+    fn order_verdict(&self, from: u32, to: u32) -> Result<bool, PlanError> {
+        if from == to {
+            return Ok(true);
+        }
+        let scc = self.graph.scc_ids();
+        match self.graph.scc_reaches(scc[from as usize], scc[to as usize]) {
             Some(false) => Err(Unreachable::NotReachable.into()),
             Some(true) => Ok(true),
             None => Ok(false),
@@ -212,37 +228,48 @@ impl<'g> Searcher<'g> {
     /// With distance labels the limit costs nothing and [`PlanError::StepLimit`] says how
     /// many steps the shortest plan needs.
     pub fn plan(&mut self, from: u32, to: u32, max_steps: Option<u32>) -> Result<Plan, PlanError> {
-        let decided = self.reach_verdict(from, to)?;
+        let labels = self.graph.labels().filter(|_| self.use_labels);
+        // Where the label lists start is asked for first: the index's loads below do not
+        // depend on it, so the cache misses of both overlap.
+        if let Some(l) = labels {
+            l.prefetch(from, to);
+        }
+        self.component_verdict(from, to)?;
         if from == to {
             return Ok(Plan { path: vec![from] });
         }
         let limit = max_steps.unwrap_or(u32::MAX);
-        if let Some(labels) = self.graph.labels().filter(|_| self.use_labels) {
-            match labels.distance(from, to) {
-                // Exact labels say no plan; only if the index said "reachable for sure"
-                // do the two disagree (a damaged file), and the search settles it.
-                None if !decided => return Err(Unreachable::NotReachable.into()),
-                None => {}
-                Some(m) if m.steps() > limit => {
-                    return Err(PlanError::StepLimit {
-                        limit,
-                        needed: Some(m.steps()),
-                    })
-                }
-                Some(m) => {
-                    let mut path = Vec::with_capacity(m.steps() as usize + 1);
-                    if labels.path(from, to, m, &mut path) && self.is_path(&path, from, to) {
-                        return Ok(Plan { path });
-                    }
-                }
+        let Some(labels) = labels else {
+            self.order_verdict(from, to)?;
+            return self.bidirectional(from, to, limit);
+        };
+        let meeting = labels.meet(labels.lists(from, to));
+        if let Some(m) = meeting {
+            if m.steps() > limit {
+                return Err(PlanError::StepLimit {
+                    limit,
+                    needed: Some(m.steps()),
+                });
             }
-            tracing::warn!(
-                from,
-                to,
-                file = %self.graph.path().display(),
-                "the distance labels do not hold a plan the index says exists; searching"
-            );
+            // A plan read off the labels is checked edge by edge, so it needs no word
+            // from the rest of the index.
+            let mut path = Vec::with_capacity(m.steps() as usize + 1);
+            if labels.path(from, to, m, &mut path) && self.is_path(&path, from, to) {
+                return Ok(Plan { path });
+            }
         }
+        // Exact labels say no plan: only if the index says "reachable for sure" do the
+        // two disagree (a damaged file), and the search settles it.
+        let decided = self.order_verdict(from, to)?;
+        if meeting.is_none() && !decided {
+            return Err(Unreachable::NotReachable.into());
+        }
+        tracing::warn!(
+            from,
+            to,
+            file = %self.graph.path().display(),
+            "the distance labels do not hold a plan the index says exists; searching"
+        );
         self.bidirectional(from, to, limit)
     }
 
