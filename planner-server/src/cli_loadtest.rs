@@ -51,6 +51,11 @@ pub struct LoadtestArgs {
     /// Skip the echo baseline.
     #[arg(long)]
     pub no_echo: bool,
+    /// Do not yield the processor after each reply. With more clients than cores, the
+    /// scheduler then switches clients in the middle of round trips, and the tail
+    /// percentiles measure its time slices.
+    #[arg(long)]
+    pub no_yield: bool,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
@@ -74,6 +79,7 @@ pub fn run(args: LoadtestArgs) -> anyhow::Result<()> {
         pool: args.pool,
         warmup: args.warmup,
         skip_echo: args.no_echo,
+        yield_between: !args.no_yield,
     };
     let report = loadtest::run(&cfg)?;
     if args.json {

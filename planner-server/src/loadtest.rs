@@ -6,6 +6,15 @@
 //! asked of the server with an Info request unless given) and running the library's
 //! [`Searcher`] on a pool of pairs before the clock starts, so the clients do nothing but
 //! send, receive and compare during the measurement.
+//!
+//! Each client yields the processor after every reply unless told not to
+//! ([`LoadtestConfig::yield_between`]). With more client threads than cores, the
+//! scheduler otherwise switches clients wherever their time slice runs out, often in the
+//! middle of a measured round trip: that request then waits for its client's next turn
+//! (milliseconds), and whether about 1% of the requests do so (the p99) flips from run to
+//! run. A yield moves the switch between requests. Both phases use the same clients, so the
+//! echo baseline is measured the same way. Like any closed loop, the figures are the
+//! latency of the requests sent, not of a fixed arrival schedule.
 
 use std::path::PathBuf;
 use std::sync::{Arc, Barrier};
@@ -67,6 +76,8 @@ pub struct LoadtestConfig {
     pub warmup: usize,
     /// Skip the echo baseline.
     pub skip_echo: bool,
+    /// Each client yields the processor after every reply (see the module documentation).
+    pub yield_between: bool,
 }
 
 impl Default for LoadtestConfig {
@@ -82,6 +93,7 @@ impl Default for LoadtestConfig {
             pool: 4096,
             warmup: 200,
             skip_echo: false,
+            yield_between: true,
         }
     }
 }
@@ -190,6 +202,8 @@ pub struct LoadtestReport {
     pub reachable_share: f64,
     /// Mean plan length (steps) over the pool's reachable pairs.
     pub mean_steps: f64,
+    /// Whether each client yielded after every reply ([`LoadtestConfig::yield_between`]).
+    pub yield_between: bool,
     /// Hash of the graph.
     pub graph_hash: u64,
     /// The first few failures, for diagnosis.
@@ -417,6 +431,9 @@ fn run_client(
     barrier.wait();
     for _ in 0..cfg.queries {
         one(&mut client, &mut out, true);
+        if cfg.yield_between {
+            std::thread::yield_now();
+        }
     }
     out
 }
@@ -594,6 +611,7 @@ pub fn run(cfg: &LoadtestConfig) -> Result<LoadtestReport, LoadtestError> {
         pool_pairs: pool.len(),
         reachable_share: reachable.len() as f64 / pool.len() as f64,
         mean_steps,
+        yield_between: cfg.yield_between,
         graph_hash: info.graph_hash,
         first_failures: failures,
     })
@@ -603,9 +621,10 @@ impl LoadtestReport {
     /// A human-readable summary.
     pub fn to_text(&self) -> String {
         let mut s = format!(
-            "load test: {} clients x {} queries, {} pairs (pool {}, {:.0}% reachable, mean {:.1} steps), graph {:016x}\n",
+            "load test: {} clients x {} queries{}, {} pairs (pool {}, {:.0}% reachable, mean {:.1} steps), graph {:016x}\n",
             self.clients,
             self.queries,
+            if self.yield_between { "" } else { " (no yield between requests)" },
             self.pairs,
             self.pool_pairs,
             self.reachable_share * 100.0,

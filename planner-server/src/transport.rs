@@ -146,6 +146,14 @@ pub fn create_server_port(service: &PlannerService) -> Result<ServerPort, String
 
 /// How a polling loop waits when there is nothing to do: spin, then yield, then sleep with a
 /// doubling interval. See `ARCHITECTURE.md`, "Request scheduling in planner-server".
+///
+/// The spins are short on purpose. On a loaded machine the scheduler at times puts a
+/// client and the server on the same core; then neither can make progress while the
+/// other spins, and every microsecond of spin is added to the round trip. With the server
+/// spinning 50 µs and the client 20 µs, whole runs of consecutive round trips took 74 µs
+/// (20 + 50 + the work) instead of 3-5 µs; with 5 µs each they take 13-19 µs at worst.
+/// A yield costs little when nothing else wants the core (it returns at once), and hands
+/// the core over when something does.
 #[derive(Clone, Copy, Debug)]
 pub struct BackoffPolicy {
     /// Busy-poll this long after the last message (lowest latency under load).
@@ -159,17 +167,20 @@ pub struct BackoffPolicy {
 }
 
 impl BackoffPolicy {
-    /// The server's policy: it is the single consumer for every client, so it spins a little
-    /// longer and yields a long while before sleeping.
+    /// The server's policy. It yields for a millisecond before sleeping, not longer: a
+    /// server that yields in a loop is always runnable, and on a machine with more busy
+    /// threads than cores it crowds the others (the load test's echo phase, which follows
+    /// the plan phase, had 1-in-2 runs with such co-located stretches while the idle
+    /// planner yielded for 20 ms; 1 in 5 with 1 ms).
     pub const SERVER: BackoffPolicy = BackoffPolicy {
-        spin: Duration::from_micros(50),
-        yield_until: Duration::from_millis(20),
+        spin: Duration::from_micros(5),
+        yield_until: Duration::from_millis(1),
         sleep_min: Duration::from_micros(50),
         sleep_max: Duration::from_millis(1),
     };
 
-    /// A client waiting for its reply: replies come within microseconds, so spin briefly
-    /// and then yield, which lets the server run on an oversubscribed machine.
+    /// A client waiting for its reply: spin briefly, then poll with a yield between polls
+    /// (which returns at once on an idle core and lets the server run on a shared one).
     pub const CLIENT: BackoffPolicy = BackoffPolicy {
         spin: Duration::from_micros(5),
         yield_until: Duration::from_millis(5),

@@ -703,6 +703,8 @@ fn a_client_killed_mid_request_does_not_disturb_others() {
                 "--warmup",
                 "0",
                 "--no-echo",
+                // Without the yield after each reply: the hardest-hitting clients.
+                "--no-yield",
             ],
             dir.path(),
             "victim",
@@ -1027,6 +1029,7 @@ fn load_8_clients_x_100k_queries_has_no_errors_and_no_lost_replies() {
     assert_eq!(report["lost"], 0, "{report}");
     assert_eq!(report["clients"], 8);
     assert_eq!(report["queries"], 100_000);
+    assert_eq!(report["yield_between"], true, "the default: {report}");
     for key in [
         "plan_p50_us",
         "plan_p99_us",
