@@ -14,14 +14,14 @@
 //!    configurations, and every step is checked against the edges before the plan is
 //!    handed out (a plan is always a real path of the file, labels or not). A plan found
 //!    this way needs only the first two checks of stage 2 (base face, component); the
-//!    condensation is asked only when the labels find none;
+//!    condensation is asked only when the labels give none;
 //! 4. otherwise a bidirectional breadth-first search over the forward and reverse CSR,
 //!    expanding the smaller frontier one whole level at a time and confined to the SCCs
 //!    between the two ends in topological order.
 //!
 //! Both give shortest plans; where several plans are shortest they may pick different
 //! ones. Measured on the default graph: about 2 µs a reachable pair with labels, about
-//! 110 µs by search (`cargo bench -p planner-core --bench search`).
+//! 90 µs by search (`cargo bench -p planner-core --bench search`).
 //!
 //! [`plan_bfs_reference`] is the plain one-directional BFS the tests compare against.
 
