@@ -34,8 +34,13 @@
 //! object faster than `approach_speed` is refused ([`FaultCode::SpeedLimit`]): that is what
 //! the approach speed is for.
 //!
-//! Not modelled: the bottom plate against pin tips (the model leaves it open), friction,
-//! dynamics, tipping (excluded by the configurations' base reaction condition).
+//! No pin reaches into the bottom plate (model.md, condition 2): a command that would put
+//! any pin's tip centre below ρ — a pin extended too far at the jaw it is at, or the jaw
+//! closed too far on the pins that are out — is refused ([`FaultCode::PinIntoPlate`]),
+//! whatever the object does.
+//!
+//! Not modelled: friction, dynamics, tipping (excluded by the configurations' base
+//! reaction condition).
 
 use nalgebra::Vector3;
 use planner_core::Gripper;
@@ -332,6 +337,32 @@ impl World {
         Ok(())
     }
 
+    /// Refuses a jaw at `jaw` with pins at extensions `ext` (length units) when a tip
+    /// centre would be below ρ: the tip sphere would enter the bottom plate.
+    fn check_floor(
+        &self,
+        jaw: f64,
+        ext: impl IntoIterator<Item = (usize, f64)>,
+    ) -> Result<(), SimFault> {
+        let g = &self.gripper;
+        let tol = self.tol(PENETRATION_TOLERANCE);
+        for (i, e) in ext {
+            let z = jaw - e;
+            if !g.clears_plate(z, tol) {
+                let (q, r) = self.pin_cell(i);
+                return Err(SimFault::new(
+                    FaultCode::PinIntoPlate,
+                    format!(
+                        "pin ({q}, {r}) would put its tip centre at z = {z:.6} with the jaw at                          {jaw:.6}, {:.3e} into the bottom plate (pin_radius {})",
+                        g.pin_radius - z,
+                        g.pin_radius
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     fn check_pin_targets(&self, pins: &[[u32; 3]]) -> Result<Vec<(usize, f64)>, SimFault> {
         let g = &self.gripper;
         let mut out: Vec<(usize, f64)> = Vec::with_capacity(pins.len());
@@ -508,6 +539,7 @@ impl World {
         for &(i, e) in &targets {
             ext[i] = e;
         }
+        self.check_floor(jaw, ext.iter().copied().enumerate())?;
         self.check_plate(pose, jaw)?;
         let at = self.model.placement(pose);
         let pen = self.tol(PENETRATION_TOLERANCE);
@@ -544,6 +576,7 @@ impl World {
             ));
         }
         let targets = self.check_pin_targets(targets)?;
+        self.check_floor(self.jaw, targets.iter().copied())?;
         let moving: Vec<usize> = targets.iter().map(|(i, _)| *i).collect();
         let start: Vec<f64> = moving.iter().map(|&i| self.ext[i]).collect();
         let end: Vec<f64> = targets.iter().map(|(_, e)| *e).collect();
@@ -601,6 +634,8 @@ impl World {
     fn simulate_jaw(&self, target: f64, speed: f64) -> Result<Trajectory, SimFault> {
         let g = &self.gripper;
         self.check_jaw_range(target)?;
+        // The jaw moves monotonically: its target is its lowest point.
+        self.check_floor(target.min(self.jaw), self.ext.iter().copied().enumerate())?;
         if speed > g.jaw_speed * (1.0 + SPEED_SLACK) {
             return Err(SimFault::new(
                 FaultCode::SpeedLimit,
@@ -823,5 +858,57 @@ mod tests {
         // Refusal changes nothing.
         assert_eq!(w.object(), Some(pose));
         assert_eq!(w.jaw(), 60.0);
+    }
+
+    #[test]
+    fn pins_never_reach_into_the_bottom_plate() {
+        let mut w = world();
+        let g = w.gripper().clone();
+        // No object at all: the plate rule holds whatever the object does.
+        w.set_object_unchecked(None);
+        w.set_gripper_unchecked(30.0, &[]);
+        // Jaw 30, step 4: extension 7 puts the tip centre at 2, extension 8 at -2.
+        let ok = w.simulate(&SimMotion::Pins {
+            targets: vec![[0, 0, 7]],
+            speed: g.pin_speed,
+        });
+        assert!(ok.is_ok(), "{ok:?}");
+        let e = w
+            .simulate(&SimMotion::Pins {
+                targets: vec![[0, 0, 8]],
+                speed: g.pin_speed,
+            })
+            .expect_err("pin into the plate");
+        assert_eq!(e.code, FaultCode::PinIntoPlate, "{e}");
+        // A pin that is out, and the jaw closed until its tip would pass z = ρ.
+        w.set_gripper_unchecked(30.0, &[[4, 4, 7]]);
+        let tip = 30.0 - 7.0 * g.height_step;
+        let ok = w.simulate(&SimMotion::Jaw {
+            target: 30.0 - (tip - g.pin_radius),
+            speed: g.jaw_speed,
+        });
+        assert!(ok.is_ok(), "down to the plate is allowed: {ok:?}");
+        let e = w
+            .simulate(&SimMotion::Jaw {
+                target: 30.0 - (tip - g.pin_radius) - 0.01,
+                speed: g.jaw_speed,
+            })
+            .expect_err("jaw pushes a tip into the plate");
+        assert_eq!(e.code, FaultCode::PinIntoPlate, "{e}");
+        // A placement with a pin below the plate.
+        let e = w
+            .simulate(&SimMotion::Place {
+                pose: Pose {
+                    base_face: 0,
+                    x: 20.0,
+                    y: 20.0,
+                    theta: 0.3,
+                },
+                jaw: 30.0,
+                pins: vec![[4, 4, 8]],
+            })
+            .expect_err("placed into the plate");
+        assert_eq!(e.code, FaultCode::PinIntoPlate, "{e}");
+        assert_eq!(w.jaw(), 30.0);
     }
 }

@@ -511,3 +511,61 @@ fn steps_that_are_not_edges_fail_in_the_simulator_and_stop_the_run() {
     assert!(outcomes.get("pose mismatch").copied().unwrap_or(0) > 0);
     assert!(outcomes.get("reached b").copied().unwrap_or(0) < 150);
 }
+
+/// A command that would put a pin's tip sphere into the bottom plate is refused with
+/// `pin_into_plate`, object or not, and nothing moves; the same pin one step shorter
+/// executes.
+#[test]
+fn the_controller_refuses_a_pin_into_the_bottom_plate() {
+    use gripper_bridge::controller::Controller;
+    use schemas::controller::{
+        Ack, AckStatus, Command, CommandKind, FaultCode, CONTROLLER_PROTOCOL_VERSION,
+    };
+    let g = fixture().gripper.clone();
+    let log = SharedLog::default();
+    let mut ctl = local(&g, FaultPlan::default(), &log);
+    let mut seq = 0;
+    let mut send = |ctl: &mut LocalController, kind: CommandKind, jaw: f64, pins: &[[u32; 3]]| {
+        seq += 1;
+        let mut c = Command {
+            version: CONTROLLER_PROTOCOL_VERSION,
+            kind: kind as u32,
+            session: 7,
+            seq,
+            pin_count: pins.len() as u32,
+            ..Command::default()
+        };
+        c.pins[..pins.len()].copy_from_slice(pins);
+        match kind {
+            CommandKind::Place => {
+                // The object far from pin (0, 0), so only the plate can object.
+                (c.x, c.y, c.theta, c.jaw) = (30.0, 30.0, 0.0, jaw);
+            }
+            CommandKind::Jaw => (c.jaw, c.speed) = (jaw, g.jaw_speed),
+            CommandKind::Pins => c.speed = g.pin_speed,
+        }
+        ctl.send(&c).expect("delivered");
+        let ack: Ack = ctl.try_ack().expect("transport").expect("an answer");
+        ack.validate().expect("a valid ack")
+    };
+    let jaw = 30.0;
+    assert_eq!(
+        send(&mut ctl, CommandKind::Place, jaw, &[]).0,
+        AckStatus::Done
+    );
+    // Tip centre at jaw - k h: extension 7 leaves it at 2 mm, 8 would put it at -2 mm.
+    let deep = ((jaw - g.pin_radius) / g.height_step).floor() as u32 + 1;
+    let ok = send(&mut ctl, CommandKind::Pins, 0.0, &[[0, 0, deep - 1]]);
+    assert_eq!(ok.0, AckStatus::Done);
+    let (status, fault) = send(&mut ctl, CommandKind::Pins, 0.0, &[[0, 0, deep]]);
+    assert_eq!(
+        (status, fault),
+        (AckStatus::Refused, Some(FaultCode::PinIntoPlate))
+    );
+    let pins = ctl.core().world().extended_pins();
+    let held = (deep - 1) as f64 * g.height_step;
+    assert!(
+        pins.len() == 1 && (pins[0].2 - held).abs() < 1e-12,
+        "the refused command moved a pin: {pins:?}"
+    );
+}

@@ -77,7 +77,7 @@ pub struct GraphData<'a> {
 pub const MAGIC: [u8; 8] = *b"\x89IHMG\r\n\x1a";
 
 /// The format version this build writes and the only one it reads.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 
 /// Every section starts at a multiple of this many bytes: more than any element's
 /// alignment, so typed views over the map are always aligned, and a cache line, so that
@@ -195,7 +195,7 @@ impl WccInfo {
     }
 }
 
-/// The sections of a version-3 file, in the order the writer lays them out.
+/// The sections of a version-4 file, in the order the writer lays them out.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Kind {
     Meta,
@@ -2804,17 +2804,21 @@ mod tests {
             Err(e @ GraphFileError::ByteOrder { .. }) => assert!(e.to_string().contains("damaged")),
             other => panic!("{:?}", other.map(|_| ())),
         }
-        // A version-2 file (parents without links) is refused by name.
-        match mutate(&|b| put_u32(b, 12, 2)) {
+        // A version-3 file (configurations below the plate allowed) is refused by name,
+        // with the way out.
+        match mutate(&|b| put_u32(b, 12, 3)) {
             Err(
                 e @ GraphFileError::UnsupportedVersion {
-                    found: 2,
-                    expected: 3,
+                    found: 3,
+                    expected: 4,
                     ..
                 },
             ) => {
+                let text = e.to_string();
                 assert!(
-                    e.to_string().contains("version 3") && e.to_string().contains("version 2"),
+                    text.contains("version 4")
+                        && text.contains("version 3")
+                        && text.contains("rebuild"),
                     "{e}"
                 )
             }

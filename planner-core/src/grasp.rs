@@ -20,6 +20,7 @@ use crate::Gripper;
 use nalgebra::{Vector2, Vector3};
 use rayon::prelude::*;
 use schemas::ConfigRecord;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// A layer: one position prototype, all of whose configurations share θ.
 #[derive(Clone, Debug)]
@@ -64,6 +65,9 @@ pub struct EnumStats {
     pub prototypes: usize,
     /// Configurations after shifts.
     pub configurations: usize,
+    /// Configurations (after shifts) that satisfy every other condition but put a pin's
+    /// tip centre below `pin_radius`, into the bottom plate (model.md, condition 2).
+    pub below_plate: usize,
     /// Seconds spent on prototypes and their extensions.
     pub prototype_seconds: f64,
     /// Seconds spent on δ*.
@@ -190,6 +194,7 @@ pub fn enumerate(poly: &Polyhedron, gripper: &Gripper) -> Enumeration {
 
     // Candidate layers: every pair of relative cells within reach of the object.
     let offsets = relative_offsets(gripper);
+    let dropped = AtomicUsize::new(0);
     let found: Vec<(Layer, Vec<ExtensionTriple>)> = triples
         .par_iter()
         .flat_map_iter(|(base, triple)| {
@@ -215,7 +220,11 @@ pub fn enumerate(poly: &Polyhedron, gripper: &Gripper) -> Enumeration {
                     }
                     layer.theta = theta;
                     layer.amplitude = a;
-                    let protos = extensions(frame, &layer, &pins, gripper, tau);
+                    let (protos, below) = extensions(frame, &layer, &pins, gripper, tau);
+                    let shifts = shift_count(&layer.offsets, gripper);
+                    if below > 0 {
+                        dropped.fetch_add(below * shifts, Ordering::Relaxed);
+                    }
                     if !protos.is_empty() {
                         out.push((layer, protos));
                     }
@@ -225,6 +234,7 @@ pub fn enumerate(poly: &Polyhedron, gripper: &Gripper) -> Enumeration {
         })
         .collect();
     stats.prototype_seconds = start.elapsed().as_secs_f64();
+    stats.below_plate = dropped.into_inner();
 
     let start = std::time::Instant::now();
     let mut layers = Vec::with_capacity(found.len());
@@ -344,6 +354,13 @@ pub fn shift_range(offsets: &[[i32; 2]; 3], gripper: &Gripper) -> (i32, i32, i32
     )
 }
 
+/// How many placements on the grid a layer with these relative cells has.
+fn shift_count(offsets: &[[i32; 2]; 3], gripper: &Gripper) -> usize {
+    let (q_lo, q_hi, r_lo, r_hi) = shift_range(offsets, gripper);
+    let n = |lo: i32, hi: i32| (hi - lo + 1).max(0) as usize;
+    n(q_lo, q_hi) * n(r_lo, r_hi)
+}
+
 /// Largest horizontal distance between two points of the object on this base face.
 fn horizontal_diameter(poly: &Polyhedron, frame: &BaseFrame) -> f64 {
     let pts: Vec<Vector2<f64>> = poly
@@ -363,14 +380,18 @@ fn horizontal_diameter(poly: &Polyhedron, frame: &BaseFrame) -> f64 {
 /// A canonical extension triple of a layer: `(k, δ0, t)` with the first pin at (0, 0).
 type ExtensionTriple = ([u32; 3], f64, Vector2<f64>);
 
-/// The immobilizing extension triples of one layer, with canonical heights.
+/// The immobilizing extension triples of one layer, with canonical heights, and how many
+/// triples satisfy every other condition but reach into the bottom plate.
+///
+/// A tip's height `δ0 - k_i h` does not change under the canonical shift, so a triple
+/// whose canonical form reaches below the plate has no valid form at all.
 fn extensions(
     frame: &BaseFrame,
     layer: &Layer,
     pins: &[Vector2<f64>; 3],
     gripper: &Gripper,
     tau: f64,
-) -> Vec<ExtensionTriple> {
+) -> (Vec<ExtensionTriple>, usize) {
     let max = gripper.max_extension as i64;
     // Affine coefficients of every margin and of δ0 in (j2, j3), at k1 = 0.
     let eval = |k: [f64; 3], buf: &mut Vec<f64>| {
@@ -389,6 +410,7 @@ fn extensions(
     let tiny = 1e-12 * (1.0 + gripper.height_step);
 
     let mut out = Vec::new();
+    let mut below = 0;
     let mut buf = Vec::new();
     let h = gripper.height_step;
     for j2 in -max..=max {
@@ -427,10 +449,18 @@ fn extensions(
                 continue;
             }
             margins(frame, layer, &d, &mut buf);
-            if buf.iter().all(|&m| m > tau) {
-                out.push((k.map(|ki| ki as u32), d.jaw, d.t));
+            if !buf.iter().all(|&m| m > tau) {
+                continue;
             }
+            if !kf
+                .iter()
+                .all(|&ki| gripper.clears_plate(gripper.tip_height(d.jaw, ki), tau))
+            {
+                below += 1;
+                continue;
+            }
+            out.push((k.map(|ki| ki as u32), d.jaw, d.t));
         }
     }
-    out
+    (out, below)
 }

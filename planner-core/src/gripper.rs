@@ -143,6 +143,18 @@ impl Gripper {
         (q as f64 * self.pitch, r as f64 * self.pitch)
     }
 
+    /// Height above the bottom plate of a pin's tip centre at extension `k` (in steps,
+    /// real-valued for interpolated motions) with the jaw at `jaw`.
+    pub fn tip_height(&self, jaw: f64, k: f64) -> f64 {
+        jaw - k * self.height_step
+    }
+
+    /// Whether a tip centre at height `z` keeps its sphere out of the bottom plate
+    /// (model.md, condition 2: z >= ρ), within `tol`.
+    pub fn clears_plate(&self, z: f64, tol: f64) -> bool {
+        z >= self.pin_radius - tol
+    }
+
     /// The bundled 5 x 5 gripper (`assets/gripper-5x5.toml`).
     pub fn bundled() -> Gripper {
         Gripper::from_toml_str(

@@ -88,7 +88,7 @@ fn shipped_objects_dominance_equals_brute_force() {
 
 #[test]
 fn default_graph_dominance_equals_brute_force() {
-    // The bundled default in full: 88,848 configurations, every ordered pair in brute force.
+    // The bundled default in full: 81,888 configurations, every ordered pair in brute force.
     assert!(check_graph(&Polyhedron::bundled(), &Gripper::bundled(), "default") > 1_000_000);
 }
 

@@ -288,8 +288,69 @@ fn assert_direct_checks(poly: &Polyhedron, g: &Gripper, what: &str) -> usize {
             );
         }
         assert!(c.jaw_critical >= c.jaw, "{what}: δ* below δ0");
+        for p in &c.pins {
+            let z = c.jaw - p[2] as f64 * g.height_step;
+            assert!(
+                z >= g.pin_radius - tau,
+                "{what}: a tip centre at z = {z}, into the bottom plate: {c:?}"
+            );
+        }
     }
     en.configs.len()
+}
+
+/// A configuration of the default that every other condition admits, but whose pin tips
+/// reach 0.17 mm into the bottom plate (tip centres at z = 0.83 with ρ = 1): the rule
+/// drops it, and the enumeration counts it among the ones it drops.
+#[test]
+fn bottom_plate_rule_drops_a_configuration_the_old_rule_kept() {
+    let poly = tetrahedron();
+    let g = Gripper::bundled();
+    let (base, faces) = (0usize, [1usize, 2, 3]);
+    let cells = [[3i64, 1], [0, 0], [1, 0]];
+    let k = [8i64, 8, 7];
+    let theta = immobilizing_theta(&poly, &g, base, &faces, &cells).expect("an equilibrium");
+    let old = check_candidate_rules(&poly, &g, base, &faces, &cells, &k, theta, Plate::Ignored)
+        .expect("the old rule keeps it");
+    let lowest = k
+        .iter()
+        .map(|&ki| old.jaw - ki as f64 * g.height_step)
+        .fold(f64::MAX, f64::min);
+    assert!(lowest < g.pin_radius - 0.1, "tip centre at {lowest}");
+    assert!(check_candidate(&poly, &g, base, &faces, &cells, &k, theta).is_none());
+    let en = enumerate(&poly, &g);
+    let key: Key = (
+        base as u32,
+        std::array::from_fn(|i| {
+            [
+                faces[i] as u32,
+                cells[i][0] as u32,
+                cells[i][1] as u32,
+                k[i] as u32,
+            ]
+        }),
+    );
+    assert!(
+        !en.configs.iter().any(|c| key_of(c) == key),
+        "the enumeration still holds it"
+    );
+    assert!(en.stats.below_plate > 0);
+}
+
+/// On small grippers whose pins reach the plate, the brute force and the enumeration drop
+/// the same configurations: the rule is exercised, not only present.
+#[test]
+fn bottom_plate_rule_matches_brute_force_where_it_bites() {
+    let poly = tetrahedron();
+    let mut bites = 0;
+    for (grid, pitch, max_ext, step) in [(3, 10.0, 12, 4.0), (4, 9.0, 10, 3.0), (3, 8.0, 16, 2.5)] {
+        let mut g = gripper(grid, pitch, max_ext);
+        g.height_step = step;
+        let en = enumerate(&poly, &g);
+        bites += en.stats.below_plate;
+        assert_same_as_brute(&poly, &g, &format!("tetrahedron {grid}x{grid} step {step}"));
+    }
+    assert!(bites > 0, "no gripper of this test reaches the plate");
 }
 
 #[test]

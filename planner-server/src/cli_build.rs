@@ -140,7 +140,7 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
         let out = json!({
             "object": osrc, "gripper": gsrc, "method": method.name(),
             "base_faces": s.base_faces, "face_triples": s.face_triples, "layers": s.layers,
-            "prototypes": s.prototypes, "configurations": s.configurations,
+            "prototypes": s.prototypes, "below_plate": s.below_plate, "configurations": s.configurations,
             "edges": built.edges.len(), "sccs": summary.num_sccs, "largest_scc": summary.largest_scc,
             "wccs": summary.num_wccs, "bytes": summary.bytes,
             "label_entries": summary.label_entries, "label_bytes": summary.label_bytes,
@@ -180,6 +180,10 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
     println!(
         "prototypes (+extension) {:>10}   (configurations before shifts)",
         s.prototypes
+    );
+    println!(
+        "below the plate         {:>10}   (configurations dropped: a tip centre below pin_radius)",
+        s.below_plate
     );
     println!(
         "critical jaw δ*         {:>10} {}",

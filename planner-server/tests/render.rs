@@ -26,14 +26,14 @@ fn scene() -> Scene {
     )
 }
 
-/// Configuration 19014 of the bundled graph, written out so that the golden files depend
+/// Configuration 17625 of the bundled graph, written out so that the golden files depend
 /// on the drawing code alone, not on the enumeration's numbering.
 fn fixed_config() -> ConfigRecord {
     ConfigRecord {
         base_face: 0,
         faces: [1, 2, 3],
         pins: [[2, 0, 4], [3, 1, 4], [2, 1, 5]],
-        layer: 135,
+        layer: 117,
         jaw: 30.697041615344567,
         jaw_critical: 32.91486585064791,
         x: 25.220084679281456,
@@ -107,6 +107,7 @@ fn the_fixed_configuration_is_a_real_one() {
         .iter()
         .find(|e| e.base_face == c.base_face && e.faces == c.faces && e.pins == c.pins);
     let e = found.expect("the fixed configuration is enumerated");
+    assert_eq!(e.layer, c.layer, "layer");
     assert!((e.jaw - c.jaw).abs() < 1e-9);
     assert!((e.x - c.x).abs() < 1e-9 && (e.y - c.y).abs() < 1e-9);
     assert!((e.theta - c.theta).abs() < 1e-9);
@@ -116,12 +117,12 @@ fn the_fixed_configuration_is_a_real_one() {
 fn golden_config_and_ics() {
     let sc = scene();
     let c = fixed_config();
-    let config = render::config_svg(&sc, 19014, &c).expect("config picture");
-    let ics = render::ics_svg(&sc, 19014, &c, render::DEFAULT_SLICES).expect("ICS picture");
+    let config = render::config_svg(&sc, 17625, &c).expect("config picture");
+    let ics = render::ics_svg(&sc, 17625, &c, render::DEFAULT_SLICES).expect("ICS picture");
     // Deterministic: the same input draws the same bytes.
     assert_eq!(
         config,
-        render::config_svg(&sc, 19014, &c).expect("config picture")
+        render::config_svg(&sc, 17625, &c).expect("config picture")
     );
     golden("config.svg", &config);
     golden("ics.svg", &ics);

@@ -318,6 +318,9 @@ pub enum FaultCode {
     Latched = 10,
     /// Refused on purpose by fault injection in the simulator.
     Injected = 11,
+    /// A pin's tip sphere would reach into the bottom plate (its centre below
+    /// `pin_radius`), whatever the object does.
+    PinIntoPlate = 12,
 }
 
 impl FaultCode {
@@ -335,6 +338,7 @@ impl FaultCode {
             9 => FaultCode::Unsupported,
             10 => FaultCode::Latched,
             11 => FaultCode::Injected,
+            12 => FaultCode::PinIntoPlate,
             _ => return None,
         })
     }
@@ -353,6 +357,7 @@ impl FaultCode {
             FaultCode::Unsupported => "unsupported",
             FaultCode::Latched => "latched",
             FaultCode::Injected => "injected",
+            FaultCode::PinIntoPlate => "pin_into_plate",
         }
     }
 }
@@ -717,10 +722,10 @@ mod tests {
         for s in 1..=4 {
             assert_eq!(AckStatus::from_u32(s).map(|s| s as u32), Some(s));
         }
-        for c in 1..=11 {
+        for c in 1..=12 {
             assert_eq!(FaultCode::from_u32(c).map(|c| c as u32), Some(c));
         }
         assert_eq!(FaultCode::from_u32(0), None);
-        assert_eq!(FaultCode::from_u32(12), None);
+        assert_eq!(FaultCode::from_u32(13), None);
     }
 }

@@ -398,10 +398,10 @@ fn pair_at(steps: u32) -> (u32, u32) {
     panic!("no pair {steps} steps apart");
 }
 
-/// The longest plan of the default graph: 24 steps, from 3202 to 19009, found by a BFS
-/// from every one of its 88,848 configurations
+/// The longest plan of the default graph: 24 steps, from 2851 to 17412, found by a BFS
+/// from every one of its 81,888 configurations
 /// (`longest_plan_of_the_default_graph_is_24_steps`, ignored: 40-75 s on 2 cores).
-const LONGEST: (u32, u32, usize) = (3202, 19009, 24);
+const LONGEST: (u32, u32, usize) = (2851, 17412, 24);
 
 // ---------------------------------------------------------------------------------------
 // Plans that succeed
@@ -468,7 +468,7 @@ fn plans_of_one_several_and_the_longest_step_run_to_success() {
 }
 
 #[test]
-#[ignore = "a BFS from each of the 88,848 configurations: 40-75 s on 2 cores"]
+#[ignore = "a BFS from each of the 81,888 configurations: 40-75 s on 2 cores"]
 fn longest_plan_of_the_default_graph_is_24_steps() {
     let g = &default_graph().graph;
     let n = g.num_configs() as u32;

@@ -80,3 +80,63 @@ fn labels_by_default_none_on_request_and_never_part_of_them() {
         .expect("open")
         .has_labels());
 }
+
+/// The bottom-plate rule as a user sees it: the stage table has its line, the JSON its
+/// count, and no configuration in the export puts a tip centre below ρ.
+#[test]
+fn the_build_reports_and_applies_the_bottom_plate_rule() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let summary = build(dir.path(), "plate.graph", &["--no-labels"]);
+    let dropped = summary["below_plate"].as_u64().expect("below_plate");
+    assert!(
+        dropped > 0,
+        "the 3x3 test gripper reaches the plate: {summary}"
+    );
+    let bin = e2e_tests::release_bin("planner", "PLANNER_BIN");
+    let table = Command::new(&bin)
+        .args(["build", "--gripper"])
+        .arg(dir.path().join("g3.toml"))
+        .arg("--out")
+        .arg(dir.path().join("plate2.graph"))
+        .arg("--no-labels")
+        .output()
+        .expect("run planner build");
+    let text = String::from_utf8_lossy(&table.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("below the plate"))
+        .unwrap_or_else(|| panic!("no stage line for the rule:\n{text}"));
+    assert!(line.contains(&dropped.to_string()), "{line}");
+
+    let export = dir.path().join("export");
+    let run = Command::new(&bin)
+        .args(["export", "--graph"])
+        .arg(dir.path().join("plate.graph"))
+        .arg("--out")
+        .arg(&export)
+        .output()
+        .expect("run planner export");
+    assert!(run.status.success());
+    let doc: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(export.join("configurations.json")).expect("configurations.json"),
+    )
+    .expect("JSON");
+    let g = &doc["gripper"];
+    let (rho, step) = (
+        g["pin_radius"].as_f64().expect("pin_radius"),
+        g["height_step"].as_f64().expect("height_step"),
+    );
+    let configs = doc["configurations"].as_array().expect("configurations");
+    assert_eq!(
+        configs.len() as u64,
+        summary["configurations"].as_u64().expect("count")
+    );
+    let tau = 1e-9 * 54.41;
+    for c in configs {
+        let jaw = c["jaw"].as_f64().expect("jaw");
+        for p in c["pins"].as_array().expect("pins") {
+            let k = p[2].as_f64().expect("k");
+            assert!(jaw - k * step >= rho - tau, "tip below ρ in {c}");
+        }
+    }
+}

@@ -159,6 +159,31 @@ pub fn check_candidate(
     k: &[i64; 3],
     theta: f64,
 ) -> Option<Found> {
+    check_candidate_rules(poly, g, base, faces, cells, k, theta, Plate::Solid)
+}
+
+/// Whether the bottom plate stops the pins (model.md today) or, as before the rule, a
+/// tip may reach below it (kept to show what the rule removes).
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub enum Plate {
+    /// Every tip centre at z >= ρ (within τ).
+    Solid,
+    /// No condition on the tip heights.
+    Ignored,
+}
+
+/// [`check_candidate`] with a choice of the bottom-plate rule.
+#[allow(clippy::too_many_arguments)]
+pub fn check_candidate_rules(
+    poly: &Polyhedron,
+    g: &Gripper,
+    base: usize,
+    faces: &[usize; 3],
+    cells: &[[i64; 2]; 3],
+    k: &[i64; 3],
+    theta: f64,
+    plate: Plate,
+) -> Option<Found> {
     let tau = poly.tolerance();
     let (tx, ty, jaw) = solve_contacts(poly, g, base, faces, cells, k, theta)?;
     if k.iter().any(|&ki| ki < 0 || ki > g.max_extension as i64)
@@ -182,6 +207,10 @@ pub fn check_candidate(
     for i in 0..3 {
         let (x, y) = g.pin_xy(cells[i][0], cells[i][1]);
         let c = Vector3::new(x, y, jaw - k[i] as f64 * g.height_step);
+        // No pin reaches into the bottom plate: the tip sphere stays above z = 0.
+        if plate == Plate::Solid && c.z < g.pin_radius - tau {
+            return None;
+        }
         centres[i] = c;
         let n = poly.faces()[faces[i]].normal;
         let p = pl.to_mesh(&c);
