@@ -37,7 +37,7 @@ use schemas::ipc::{PlanStep, Pose};
 use serde::{Deserialize, Serialize};
 
 use crate::controller::Controller;
-use crate::geometry::{step_pose, ObjectModel};
+use gripper_sim::geometry::{step_pose, ObjectModel};
 use crate::schedule::{build_schedule, place_command, Schedule};
 use crate::transport::POLL;
 use planner_server::transport::Backoff;
@@ -102,7 +102,7 @@ pub enum Fault {
         expected: PoseJson,
         /// The pose the controller reports.
         actual: PoseJson,
-        /// The pose error (metric of [`crate::geometry`]).
+        /// The pose error (metric of [`gripper_sim::geometry`]).
         error: f64,
         /// The tolerance.
         tolerance: f64,

@@ -11,7 +11,7 @@ use std::collections::VecDeque;
 use schemas::controller::{Ack, Command, State};
 use thiserror::Error;
 
-use crate::simcore::{Received, SimCore};
+use gripper_sim::simcore::{Received, SimCore};
 
 /// A transport failure.
 #[derive(Debug, Error)]

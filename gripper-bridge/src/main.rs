@@ -3,23 +3,22 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
-use gripper_bridge::bridge::{Event, ExecOptions, Executor, PlanContext, RunRecord, RunReport};
-use gripper_bridge::geometry::ObjectModel;
+use gripper_bridge::run::{event_line, Progress, RunOptions, RunOutcome, Start};
+use gripper_sim::geometry::ObjectModel;
 use gripper_bridge::schedule::build_schedule;
-use gripper_bridge::sim::{SimOptions, World};
-use gripper_bridge::simcore::{FaultPlan, SimCore};
-use gripper_bridge::simproc::{serve, SimProcessOptions, SimSignals};
-use gripper_bridge::transport::{IpcController, DEFAULT_CONTROLLER};
+use gripper_sim::sim::{SimOptions, World};
+use gripper_sim::simcore::{FaultPlan, SimCore};
+use gripper_bridge::sim_process::{serve, SimProcessOptions, SimSignals};
+use gripper_bridge::transport::DEFAULT_CONTROLLER;
 use planner_core::graph_file::Graph;
 use planner_core::search::Searcher;
 use planner_core::{Gripper, Polyhedron};
-use planner_server::client::PlannerClient;
 use planner_server::transport::{quiet_ipc_logs, DEFAULT_SERVICE};
-use schemas::ipc::{Goal, PlanStep};
+use schemas::ipc::PlanStep;
 use serde_json::json;
 
 /// Executes in-hand manipulation plans on a (simulated) reconfigurable gripper.
@@ -209,8 +208,6 @@ fn schedule(a: ScheduleArgs) -> Result<()> {
 
 fn sim(a: SimArgs) -> Result<()> {
     quiet_ipc_logs();
-    // The projection's 3x3 solves must not wake a thread pool.
-    faer::set_global_parallelism(faer::Par::Seq);
     if !(a.time_scale.is_finite() && a.time_scale >= 0.0) {
         bail!("--time-scale must be a finite number >= 0");
     }
@@ -277,179 +274,60 @@ fn sim(a: SimArgs) -> Result<()> {
 
 fn run(a: RunArgs) -> Result<ExitCode> {
     quiet_ipc_logs();
-    let timeout = Duration::from_millis(a.connect_timeout_ms);
-    let record = match &a.resume {
-        Some(p) => Some(
-            RunRecord::read(p)
-                .with_context(|| format!("cannot read the state file {}", p.display()))?,
-        ),
-        None => None,
-    };
-    let setup_start = Instant::now();
-    let mut client = PlannerClient::connect(&a.service, timeout)
-        .with_context(|| format!("cannot reach the planner server on `{}`", a.service))?;
-    let info = client
-        .info()
-        .context("the planner server did not answer Info")?;
-    let graph_path = match (&a.graph, &info.graph_path) {
-        (Some(p), _) => p.clone(),
-        (None, Some(p)) => p.clone(),
-        (None, None) => bail!("the server did not say which graph it serves; pass --graph FILE"),
-    };
-    let graph = open_graph(&graph_path)?;
-    if graph.graph_hash() != info.graph_hash {
-        bail!(
-            "{} (hash {:016x}) is not the graph the server serves (hash {:016x})",
-            graph_path.display(),
-            graph.graph_hash(),
-            info.graph_hash
-        );
-    }
-    let model = model_of(&graph)?;
-    let gripper = graph.meta().gripper.clone();
-    let controller = IpcController::connect(&a.controller, timeout)
-        .with_context(|| format!("cannot reach the controller `{}`", a.controller))?;
-    let opts = ExecOptions {
-        ack_timeout: Duration::from_millis(a.ack_timeout_ms),
-        heartbeat_timeout: Duration::from_millis(a.heartbeat_timeout_ms),
-        connect_timeout: timeout,
-        force_place: a.place,
-        ..ExecOptions::default()
-    };
-    let mut executor = Executor::new(controller, opts, Instant::now());
-    // The controller's first state report is part of connecting, not of the request.
-    if let Err(fault) = executor.prime() {
-        bail!("the controller `{}` does not report: {fault}", a.controller);
-    }
-    let setup_ms = setup_start.elapsed().as_secs_f64() * 1e3;
-
-    // The reference instant: the plan request.
-    let t0 = Instant::now();
-    let (from, to, plan, completed) = match &record {
-        Some(r) => {
-            if r.graph_hash != info.graph_hash {
-                bail!(
-                    "the state file's plan is from another graph (hash {:016x})",
-                    r.graph_hash
-                );
-            }
-            let steps = r
-                .path
-                .iter()
-                .map(|&id| {
-                    client
-                        .describe(id)
-                        .with_context(|| format!("cannot describe {id}"))
-                })
-                .collect::<Result<Vec<_>>>()?;
-            (r.from, r.to, steps, r.completed_steps)
-        }
-        None => {
-            let (from, to) = match (a.from, a.to) {
-                (Some(f), Some(t)) => (f, t),
-                _ => bail!("--from and --to are required"),
-            };
-            let reply = client
-                .plan(from, Goal::Config(to), None)
-                .with_context(|| format!("no plan from {from} to {to}"))?;
-            (from, to, reply.configs, a.resume_from.unwrap_or(0))
-        }
-    };
-    let plan_us = t0.elapsed().as_secs_f64() * 1e6;
-    let path: Vec<u32> = plan.iter().map(|s| s.id).collect();
-    let ctx = PlanContext::new(plan, gripper, model);
-    if completed > ctx.steps() {
-        bail!(
-            "--resume-from {completed}: the plan has only {} steps",
-            ctx.steps()
-        );
-    }
-    let mut rec = RunRecord {
-        from,
-        to,
-        path: path.clone(),
-        graph_hash: info.graph_hash,
-        completed_steps: completed,
-        status: "running".into(),
-        failed_step: None,
-        reason: None,
-    };
-    // A resumed run keeps recording into the file it resumed from, unless told otherwise.
-    let state_file = a.state_file.clone().or_else(|| a.resume.clone());
-    let write_record = |rec: &RunRecord| -> Result<()> {
-        if let Some(p) = &state_file {
-            rec.write(p)
-                .with_context(|| format!("cannot write the state file {}", p.display()))?;
-        }
-        Ok(())
-    };
-    write_record(&rec)?;
-    eprintln!(
-        "plan {from} -> {to}: {} steps {:?}{}",
-        ctx.steps(),
-        path,
-        if completed > 0 {
-            format!(", resuming after step {completed}")
-        } else {
-            String::new()
-        }
-    );
-    executor.set_reference(t0);
-    let mut record_error = None;
-    let report = executor.run(&ctx, completed, &mut |e| match e {
-        Event::Placed(id) => eprintln!("  placed the object at configuration {id}"),
-        Event::StepStarted {
-            step,
-            total,
+    let start = match (&a.resume, a.from, a.to) {
+        (Some(p), _, _) => Start::Resume(p.clone()),
+        (None, Some(from), Some(to)) => Start::Plan {
             from,
             to,
-        } => eprintln!("  step {step}/{total}: {from} -> {to} ..."),
-        Event::StepDone(s) => {
-            match s.pose_error {
-                Some(err) => eprintln!(
-                    "  step {}/{}: done in {:.1} ms, pose error {err:.2e}",
-                    s.step,
-                    ctx.steps(),
-                    s.elapsed_ms
-                ),
-                None => eprintln!("  step {}: done (pose not reported)", s.step),
-            }
-            rec.completed_steps = s.step;
-            if let Err(e) = write_record(&rec) {
-                record_error.get_or_insert(e);
-            }
+            completed: a.resume_from.unwrap_or(0),
+        },
+        _ => bail!("--from and --to are required"),
+    };
+    let opts = RunOptions {
+        service: a.service.clone(),
+        controller: a.controller.clone(),
+        graph: a.graph.clone(),
+        state_file: a.state_file.clone(),
+        place: a.place,
+        ack_timeout: Duration::from_millis(a.ack_timeout_ms),
+        heartbeat_timeout: Duration::from_millis(a.heartbeat_timeout_ms),
+        connect_timeout: Duration::from_millis(a.connect_timeout_ms),
+    };
+    let mut total = 0;
+    let outcome = gripper_bridge::run::run(&start, &opts, &mut |p| match p {
+        Progress::Planned { path, completed } => {
+            total = path.len().saturating_sub(1);
+            eprintln!(
+                "plan {} -> {}: {total} steps {path:?}{}",
+                path.first().copied().unwrap_or(0),
+                path.last().copied().unwrap_or(0),
+                if completed > 0 {
+                    format!(", resuming after step {completed}")
+                } else {
+                    String::new()
+                }
+            );
         }
-    });
-    match &report.failure {
-        None => rec.status = "succeeded".into(),
-        Some(f) => {
-            rec.status = "failed".into();
-            rec.failed_step = Some(f.step);
-            rec.reason = Some(f.fault.to_string());
-        }
-    }
-    rec.completed_steps = report.completed_steps;
-    write_record(&rec)?;
-    if let Some(e) = record_error {
-        return Err(e);
-    }
-    print_outcome(&a, &report, &path, from, to, setup_ms, plan_us)?;
-    Ok(if report.failure.is_none() {
+        Progress::Event(e) => eprintln!("{}", event_line(e, total)),
+    })?;
+    print_outcome(&a, &outcome)?;
+    Ok(if outcome.report.failure.is_none() {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(3)
     })
 }
 
-fn print_outcome(
-    a: &RunArgs,
-    report: &RunReport,
-    path: &[u32],
-    from: u32,
-    to: u32,
-    setup_ms: f64,
-    plan_us: f64,
-) -> Result<()> {
+
+fn print_outcome(a: &RunArgs, outcome: &RunOutcome) -> Result<()> {
+    let RunOutcome {
+        from,
+        to,
+        path,
+        setup_ms,
+        plan_us,
+        report,
+    } = outcome;
     match &report.failure {
         None => match report.final_pose {
             Some(p) => eprintln!(

@@ -16,10 +16,10 @@ use std::time::{Duration, Instant};
 
 use gripper_bridge::bridge::{ExecOptions, Executor, Fault, PlanContext, RunReport};
 use gripper_bridge::controller::LocalController;
-use gripper_bridge::geometry::{step_pose, ObjectModel, POSE_TOLERANCE};
+use gripper_sim::geometry::{step_pose, ObjectModel, POSE_TOLERANCE};
 use gripper_bridge::schedule::COMMANDS_PER_STEP;
-use gripper_bridge::sim::{SimMotion, SimOptions, World};
-use gripper_bridge::simcore::{FaultPlan, InjectedFault, SimCore};
+use gripper_sim::sim::{SimMotion, SimOptions, World};
+use gripper_sim::simcore::{FaultPlan, InjectedFault, SimCore};
 use planner_core::graph_file::{write_graph, Graph, GraphData};
 use planner_core::pipeline::{build, Built, EdgeMethod, Quiet};
 use planner_core::search::Searcher;

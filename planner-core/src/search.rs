@@ -161,7 +161,7 @@ impl<'g> Searcher<'g> {
         self.generation
     }
 
-    #[cfg(test)]
+#[cfg(test)]
     pub(crate) fn set_generation(&mut self, g: u32) {
         self.generation = g;
     }
@@ -491,6 +491,44 @@ pub fn plan_bfs_reference(graph: &Graph, from: u32, to: u32) -> Option<Vec<u32>>
         }
     }
     None
+}
+
+/// Two configurations far apart with a plan both ways, and the steps between them: the
+/// pair `planner demo` executes.
+///
+/// The rule: take the largest strongly connected component (ties: the smallest SCC id),
+/// its member with the smallest id as the start, run a breadth-first search from it within
+/// the component, and take as the goal the member farthest from it without going over
+/// `max_steps` (ties: the smallest id). Inside one SCC a plan exists both ways, so the pair
+/// is always plannable; the cap keeps the execution short.
+pub fn far_pair(g: &Graph, max_steps: u32) -> Option<(u32, u32, u32)> {
+    let n = g.num_configs() as u32;
+    let mut size = std::collections::BTreeMap::<u32, usize>::new();
+    for i in 0..n {
+        *size.entry(g.scc(i)?).or_default() += 1;
+    }
+    let (&scc, _) = size.iter().max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0)))?;
+    let start = (0..n).find(|&i| g.scc(i) == Some(scc))?;
+    let mut dist = vec![u32::MAX; n as usize];
+    dist[start as usize] = 0;
+    let mut queue = std::collections::VecDeque::from([start]);
+    let mut best = (0u32, start);
+    while let Some(u) = queue.pop_front() {
+        let d = dist[u as usize];
+        if d > best.0 || (d == best.0 && u < best.1 && d > 0) {
+            best = (d, u);
+        }
+        if d >= max_steps {
+            continue;
+        }
+        for &v in g.successors(u) {
+            if g.scc(v) == Some(scc) && dist[v as usize] == u32::MAX {
+                dist[v as usize] = d + 1;
+                queue.push_back(v);
+            }
+        }
+    }
+    (best.0 > 0).then_some((start, best.1, best.0))
 }
 
 #[cfg(test)]

@@ -2,8 +2,10 @@
 
 use clap::{Parser, Subcommand};
 
-use planner_server::{cli_build, cli_loadtest, cli_query, cli_serve};
-use planner_server::{cli_demo, cli_render};
+mod cmd;
+
+use cmd::{build as cli_build, demo as cli_demo, loadtest as cli_loadtest};
+use cmd::{query as cli_query, render as cli_render, serve as cli_serve};
 
 /// In-hand manipulation planner for a reconfigurable gripper.
 #[derive(Parser, Debug)]
@@ -51,4 +53,16 @@ fn main() {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
+}
+
+/// Initialises `tracing` output to stderr for a subcommand, honouring `RUST_LOG`.
+///
+/// A second call is harmless.
+pub(crate) fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
 }

@@ -6,8 +6,8 @@ use anyhow::Context;
 use clap::Args;
 use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
 
-use crate::server::{PlannerServer, ServerConfig, ServerControl};
-use crate::transport::DEFAULT_SERVICE;
+use planner_server::server::{PlannerServer, ServerConfig, ServerControl};
+use planner_server::transport::DEFAULT_SERVICE;
 
 /// Arguments of `planner serve`.
 #[derive(Args, Debug, Clone)]
@@ -23,7 +23,7 @@ pub struct ServeArgs {
 /// Runs `planner serve`: SIGINT/SIGTERM stop it cleanly, SIGHUP reloads the graph file.
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     crate::init_tracing();
-    crate::transport::quiet_ipc_logs();
+    planner_server::transport::quiet_ipc_logs();
     let control = ServerControl::default();
     // A second SIGINT/SIGTERM while the first is being handled exits at once: a server
     // wedged in shutdown must still be stoppable from the terminal.

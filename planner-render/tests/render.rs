@@ -13,9 +13,8 @@ use planner_core::mesh::Polyhedron;
 use planner_core::pipeline::{build, EdgeMethod, Quiet};
 use planner_core::search::Searcher;
 use planner_core::Gripper;
-use planner_server::cli_demo::pick_pair;
-use planner_server::cli_render::{self, RenderArgs, RenderWhat};
-use planner_server::render::{self, GraphSummary, Scene};
+use planner_core::search::far_pair;
+use planner_render::{self as render, GraphSummary, Scene};
 use schemas::ConfigRecord;
 
 fn scene() -> Scene {
@@ -234,7 +233,7 @@ fn pictures_of_the_bundled_graph() {
     assert_eq!(sc.poly.faces().len(), 4);
 
     // A plan of several steps, by the demo's own rule.
-    let (from, to, steps) = pick_pair(&g, 5).expect("a pair");
+    let (from, to, steps) = far_pair(&g, 5).expect("a pair");
     assert!(steps >= 2, "the demo's pair is several steps apart");
     let plan = Searcher::new(&g).plan(from, to, None).expect("plan");
     assert_eq!(plan.steps() as u32, steps);
@@ -285,65 +284,4 @@ fn pictures_of_the_bundled_graph() {
         .filter(|n| n.attribute("class") == Some("bar"))
         .count();
     assert_eq!(layer_bars, s.layers.iter().filter(|l| l.1 > 0).count());
-
-    // The subcommands write the same pictures to files.
-    let out = dir.path().join("pictures");
-    let runs = [
-        (
-            "config.svg",
-            RenderWhat::Config(cli_render::ConfigArgs {
-                graph: path.clone(),
-                id: from,
-                out: out.join("config.svg"),
-            }),
-        ),
-        (
-            "ics.svg",
-            RenderWhat::Ics(cli_render::IcsArgs {
-                graph: path.clone(),
-                id: from,
-                slices: 12,
-                out: out.join("ics.svg"),
-            }),
-        ),
-        (
-            "plan.svg",
-            RenderWhat::Plan(cli_render::PlanRenderArgs {
-                graph: path.clone(),
-                from,
-                to,
-                columns: 3,
-                max_steps: 64,
-                out: out.join("plan.svg"),
-            }),
-        ),
-        (
-            "graph.svg",
-            RenderWhat::Graph(cli_render::GraphRenderArgs {
-                graph: path.clone(),
-                out: out.join("graph.svg"),
-            }),
-        ),
-    ];
-    for (name, what) in runs {
-        cli_render::run(&RenderArgs { what }).expect("planner render");
-        let text = std::fs::read_to_string(out.join(name)).expect("rendered file");
-        parse(&text);
-    }
-    assert_eq!(
-        std::fs::read_to_string(out.join("plan.svg")).expect("plan file"),
-        svg
-    );
-
-    // Unknown ids are refused with the valid range.
-    let err = cli_render::run(&RenderArgs {
-        what: RenderWhat::Config(cli_render::ConfigArgs {
-            graph: path.clone(),
-            id: u32::MAX,
-            out: out.join("nope.svg"),
-        }),
-    })
-    .expect_err("unknown id");
-    assert!(format!("{err:#}").contains("no configuration"), "{err:#}");
-    assert!(!out.join("nope.svg").exists());
 }

@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 use planner_server::transport::Backoff;
 
 use crate::controller::ControllerError;
-use crate::simcore::{Job, Received, SimCore};
+use gripper_sim::simcore::{Job, Received, SimCore};
 use crate::transport::{ControllerEndpoint, POLL};
 
 /// How the process runs.

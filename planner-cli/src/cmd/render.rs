@@ -1,5 +1,5 @@
 //! `planner render`: pictures of a graph file's configurations, ICS regions, plans and the
-//! graph itself, written as SVG (see [`crate::render`] for what each picture shows).
+//! graph itself, written as SVG (see the `planner-render` crate for what each picture shows).
 
 use std::path::{Path, PathBuf};
 
@@ -9,7 +9,7 @@ use planner_core::graph_file::Graph;
 use planner_core::search::Searcher;
 use schemas::ConfigRecord;
 
-use crate::render::{self, Scene};
+use planner_render::{self as render, Scene};
 
 /// Arguments of `planner render`.
 #[derive(Args, Debug, Clone)]

@@ -2,8 +2,8 @@
 //!
 //! Every function here is pure: it takes the object, the gripper and the records to draw
 //! and returns an SVG document as a `String`, so that pictures can be tested (parsed,
-//! counted, compared with a golden file) without touching the disk. `planner render`
-//! ([`crate::cli_render`]) and `planner demo` ([`crate::cli_demo`]) write them out.
+//! counted, compared with a golden file) without touching the disk. `planner render` and
+//! `planner demo` (crate `planner-cli`) write them out.
 //!
 //! Output is deterministic: coordinates are written with two decimals (trailing zeros
 //! trimmed), labels with a fixed number of decimals, elements in a fixed order, and

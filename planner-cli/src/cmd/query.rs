@@ -14,8 +14,8 @@ use clap::Args;
 use schemas::ipc::{Goal, PlanStep, Pose};
 use serde::Serialize;
 
-use crate::client::{ClientError, PlannerClient, ServerInfo};
-use crate::transport::DEFAULT_SERVICE;
+use planner_server::client::{ClientError, PlannerClient, ServerInfo};
+use planner_server::transport::DEFAULT_SERVICE;
 
 /// A pose on the command line: `BASE,X,Y,THETA`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -181,7 +181,7 @@ fn fail(json: bool, e: ClientError) -> anyhow::Error {
 
 /// Runs `planner query`.
 pub fn run(args: QueryArgs) -> anyhow::Result<()> {
-    crate::transport::quiet_ipc_logs();
+    planner_server::transport::quiet_ipc_logs();
     let timeout = Duration::from_millis(args.timeout_ms);
     let mut client =
         PlannerClient::connect(&args.service, timeout).map_err(|e| fail(args.json, e))?;

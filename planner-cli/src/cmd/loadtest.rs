@@ -6,8 +6,8 @@ use std::time::Duration;
 
 use clap::{Args, ValueEnum};
 
-use crate::loadtest::{self, LoadtestConfig, PairMode};
-use crate::transport::DEFAULT_SERVICE;
+use planner_server::loadtest::{self, LoadtestConfig, PairMode};
+use planner_server::transport::DEFAULT_SERVICE;
 
 /// Pair sampling on the command line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -64,7 +64,7 @@ pub struct LoadtestArgs {
 /// Runs `planner loadtest`; fails (non-zero exit) if any request failed or was lost, so
 /// that it can gate CI.
 pub fn run(args: LoadtestArgs) -> anyhow::Result<()> {
-    crate::transport::quiet_ipc_logs();
+    planner_server::transport::quiet_ipc_logs();
     let cfg = LoadtestConfig {
         service: args.service,
         clients: args.clients,

@@ -1,0 +1,330 @@
+//! One plan, asked of the planner service and executed on a controller: what
+//! `gripper-bridge run` does, as a function other programs (the demo) call in process.
+//!
+//! The steps: connect to the planner, open the graph it serves (to know the object and
+//! the gripper), connect to the controller and wait for its first state report, ask for
+//! the plan (or read it back from a state file to resume), execute it with the
+//! [`Executor`], and record progress after every step when asked to.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use gripper_sim::geometry::ObjectModel;
+use planner_core::graph_file::Graph;
+use planner_server::client::PlannerClient;
+use schemas::ipc::Goal;
+use thiserror::Error;
+
+use crate::bridge::{Event, ExecOptions, Executor, PlanContext, RunRecord, RunReport};
+use crate::transport::IpcController;
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub enum Start {
+    /// A new plan between two configurations; `completed` steps count as done already
+    /// (the controller holds the object at that step's configuration).
+    Plan {
+        /// Start configuration id.
+        from: u32,
+        /// Goal configuration id.
+        to: u32,
+        /// Steps already done (0 for a fresh run).
+        completed: usize,
+    },
+    /// The plan and progress recorded in a state file.
+    Resume(PathBuf),
+}
+
+/// How to run it.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// The planner service.
+    pub service: String,
+    /// The controller name.
+    pub controller: String,
+    /// The graph file (default: the one the server says it serves).
+    pub graph: Option<PathBuf>,
+    /// Where to record progress (a resumed run records into the file it resumed from
+    /// unless this says otherwise).
+    pub state_file: Option<PathBuf>,
+    /// Place the object at the start even if the simulated controller holds it.
+    pub place: bool,
+    /// Added to every command's deadline.
+    pub ack_timeout: Duration,
+    /// Without a state report for this long the controller counts as lost.
+    pub heartbeat_timeout: Duration,
+    /// How long to wait for the planner and the controller.
+    pub connect_timeout: Duration,
+}
+
+/// A finished run (succeeded or failed: see [`RunReport::failure`]).
+#[derive(Debug)]
+pub struct RunOutcome {
+    /// Start configuration.
+    pub from: u32,
+    /// Goal configuration.
+    pub to: u32,
+    /// The plan's configuration ids.
+    pub path: Vec<u32>,
+    /// Milliseconds spent connecting before the plan request.
+    pub setup_ms: f64,
+    /// Microseconds of the plan request.
+    pub plan_us: f64,
+    /// What the executor did.
+    pub report: RunReport,
+}
+
+/// Why a run could not start, or its progress could not be recorded.
+#[derive(Debug, Error)]
+pub enum RunError {
+    /// The planner service did not answer.
+    #[error("cannot reach the planner server on `{service}`: {reason}")]
+    Planner {
+        /// The service.
+        service: String,
+        /// Why.
+        reason: String,
+    },
+    /// The planner found no plan.
+    #[error("no plan from {from} to {to}: {reason}")]
+    NoPlan {
+        /// Start.
+        from: u32,
+        /// Goal.
+        to: u32,
+        /// The planner's reason.
+        reason: String,
+    },
+    /// The graph file is missing, unreadable or not the one served.
+    #[error("{0}")]
+    Graph(String),
+    /// The controller did not answer.
+    #[error("cannot reach the controller `{controller}`: {reason}")]
+    Controller {
+        /// The controller name.
+        controller: String,
+        /// Why.
+        reason: String,
+    },
+    /// The state file could not be read or written.
+    #[error("state file {}: {reason}", path.display())]
+    StateFile {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+    /// A resume asks for more steps than the plan has.
+    #[error("resume after {completed} steps: the plan has only {steps}")]
+    ResumeBeyondPlan {
+        /// Steps said to be done.
+        completed: usize,
+        /// Steps in the plan.
+        steps: usize,
+    },
+}
+
+/// Progress of a run, as it happens.
+pub enum Progress<'a> {
+    /// The plan is known and execution starts after `completed` steps.
+    Planned {
+        /// The plan's configuration ids.
+        path: &'a [u32],
+        /// Steps already done.
+        completed: usize,
+    },
+    /// An executor event.
+    Event(&'a Event<'a>),
+}
+
+/// Runs one plan (see the module docs); `progress` sees the plan and every event.
+pub fn run(
+    start: &Start,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(Progress<'_>),
+) -> Result<RunOutcome, RunError> {
+    let record = match start {
+        Start::Resume(p) => Some(RunRecord::read(p).map_err(|e| RunError::StateFile {
+            path: p.clone(),
+            reason: e.to_string(),
+        })?),
+        Start::Plan { .. } => None,
+    };
+    let setup_start = Instant::now();
+    let planner_err = |reason: String| RunError::Planner {
+        service: opts.service.clone(),
+        reason,
+    };
+    let mut client = PlannerClient::connect(&opts.service, opts.connect_timeout)
+        .map_err(|e| planner_err(e.to_string()))?;
+    let info = client.info().map_err(|e| planner_err(e.to_string()))?;
+    let graph_path = match (&opts.graph, &info.graph_path) {
+        (Some(p), _) => p.clone(),
+        (None, Some(p)) => p.clone(),
+        (None, None) => {
+            return Err(RunError::Graph(
+                "the server did not say which graph it serves; pass the graph file".into(),
+            ))
+        }
+    };
+    let graph = Graph::open(&graph_path).map_err(|e| RunError::Graph(e.to_string()))?;
+    if graph.graph_hash() != info.graph_hash {
+        return Err(RunError::Graph(format!(
+            "{} (hash {:016x}) is not the graph the server serves (hash {:016x})",
+            graph_path.display(),
+            graph.graph_hash(),
+            info.graph_hash
+        )));
+    }
+    let model = ObjectModel::from_meta(&graph.meta().object)
+        .map_err(|e| RunError::Graph(format!("the graph's object is not a valid mesh: {e}")))?;
+    let gripper = graph.meta().gripper.clone();
+    let controller_err = |reason: String| RunError::Controller {
+        controller: opts.controller.clone(),
+        reason,
+    };
+    let controller = IpcController::connect(&opts.controller, opts.connect_timeout)
+        .map_err(|e| controller_err(e.to_string()))?;
+    let exec = ExecOptions {
+        ack_timeout: opts.ack_timeout,
+        heartbeat_timeout: opts.heartbeat_timeout,
+        connect_timeout: opts.connect_timeout,
+        force_place: opts.place,
+        ..ExecOptions::default()
+    };
+    let mut executor = Executor::new(controller, exec, Instant::now());
+    // The controller's first state report is part of connecting, not of the request.
+    executor
+        .prime()
+        .map_err(|fault| controller_err(format!("it does not report: {fault}")))?;
+    let setup_ms = setup_start.elapsed().as_secs_f64() * 1e3;
+
+    // The reference instant: the plan request.
+    let t0 = Instant::now();
+    let (from, to, plan, completed) = match (&record, start) {
+        (Some(r), _) => {
+            if r.graph_hash != info.graph_hash {
+                return Err(RunError::Graph(format!(
+                    "the state file's plan is from another graph (hash {:016x})",
+                    r.graph_hash
+                )));
+            }
+            let steps = r
+                .path
+                .iter()
+                .map(|&id| {
+                    client
+                        .describe(id)
+                        .map_err(|e| planner_err(format!("cannot describe {id}: {e}")))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            (r.from, r.to, steps, r.completed_steps)
+        }
+        (
+            None,
+            &Start::Plan {
+                from,
+                to,
+                completed,
+            },
+        ) => {
+            let reply =
+                client
+                    .plan(from, Goal::Config(to), None)
+                    .map_err(|e| RunError::NoPlan {
+                        from,
+                        to,
+                        reason: e.to_string(),
+                    })?;
+            (from, to, reply.configs, completed)
+        }
+        (None, Start::Resume(_)) => unreachable!("a resume has its record"),
+    };
+    let plan_us = t0.elapsed().as_secs_f64() * 1e6;
+    let path: Vec<u32> = plan.iter().map(|s| s.id).collect();
+    let ctx = PlanContext::new(plan, gripper, model);
+    if completed > ctx.steps() {
+        return Err(RunError::ResumeBeyondPlan {
+            completed,
+            steps: ctx.steps(),
+        });
+    }
+    let mut rec = RunRecord {
+        from,
+        to,
+        path: path.clone(),
+        graph_hash: info.graph_hash,
+        completed_steps: completed,
+        status: "running".into(),
+        failed_step: None,
+        reason: None,
+    };
+    // A resumed run keeps recording into the file it resumed from, unless told otherwise.
+    let state_file = opts.state_file.clone().or_else(|| match start {
+        Start::Resume(p) => Some(p.clone()),
+        Start::Plan { .. } => None,
+    });
+    let write_record = |rec: &RunRecord| -> Result<(), RunError> {
+        match &state_file {
+            Some(p) => rec.write(p).map_err(|e| RunError::StateFile {
+                path: p.clone(),
+                reason: e.to_string(),
+            }),
+            None => Ok(()),
+        }
+    };
+    write_record(&rec)?;
+    progress(Progress::Planned {
+        path: &path,
+        completed,
+    });
+    executor.set_reference(t0);
+    let mut record_error = None;
+    let report = executor.run(&ctx, completed, &mut |e| {
+        progress(Progress::Event(&e));
+        if let Event::StepDone(s) = &e {
+            rec.completed_steps = s.step;
+            if let Err(err) = write_record(&rec) {
+                record_error.get_or_insert(err);
+            }
+        }
+    });
+    match &report.failure {
+        None => rec.status = "succeeded".into(),
+        Some(f) => {
+            rec.status = "failed".into();
+            rec.failed_step = Some(f.step);
+            rec.reason = Some(f.fault.to_string());
+        }
+    }
+    rec.completed_steps = report.completed_steps;
+    write_record(&rec)?;
+    if let Some(e) = record_error {
+        return Err(e);
+    }
+    Ok(RunOutcome {
+        from,
+        to,
+        path,
+        setup_ms,
+        plan_us,
+        report,
+    })
+}
+
+/// The progress line `gripper-bridge run` prints for an event of a plan of `total` steps.
+pub fn event_line(e: &Event, total: usize) -> String {
+    match e {
+        Event::Placed(id) => format!("  placed the object at configuration {id}"),
+        Event::StepStarted { step, from, to, .. } => {
+            format!("  step {step}/{total}: {from} -> {to} ...")
+        }
+        Event::StepDone(s) => match s.pose_error {
+            Some(err) => format!(
+                "  step {}/{total}: done in {:.1} ms, pose error {err:.2e}",
+                s.step, s.elapsed_ms
+            ),
+            None => format!("  step {}: done (pose not reported)", s.step),
+        },
+    }
+}
