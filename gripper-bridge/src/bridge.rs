@@ -37,9 +37,10 @@ use schemas::ipc::{PlanStep, Pose};
 use serde::{Deserialize, Serialize};
 
 use crate::controller::Controller;
-use gripper_sim::geometry::{step_pose, ObjectModel};
 use crate::schedule::{build_schedule, place_command, Schedule};
 use crate::transport::POLL;
+use gripper_sim::geometry::ObjectModel;
+use planner_core::pose;
 use planner_server::transport::Backoff;
 
 /// Tuning of the executor.
@@ -589,7 +590,7 @@ impl<C: Controller> Executor<C> {
                 y: state.y,
                 theta: state.theta,
             };
-            let error = ctx.model.pose_error(&pose, &step_pose(here));
+            let error = ctx.model.pose_error(&pose, &pose::of_step(here));
             let caged = next.is_some_and(|b| {
                 ctx.model.in_v(
                     &ctx.gripper,
@@ -735,7 +736,7 @@ impl<C: Controller> Executor<C> {
                     y: ack.y,
                     theta: ack.theta,
                 };
-                let expected = step_pose(b);
+                let expected = pose::of_step(b);
                 let error = ctx.model.pose_error(&actual, &expected);
                 // A NaN error (a corrupt pose) must fail too.
                 if error.is_nan() || error > ctx.model.pose_tolerance() {
@@ -775,7 +776,7 @@ impl<C: Controller> Executor<C> {
             report.final_pose_error = ctx
                 .plan
                 .last()
-                .map(|g| ctx.model.pose_error(&p, &step_pose(g)));
+                .map(|g| ctx.model.pose_error(&p, &pose::of_step(g)));
         }
         Ok(())
     }

@@ -8,12 +8,12 @@ use std::time::Duration;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use gripper_bridge::run::{event_line, Progress, RunOptions, RunOutcome, Start};
-use gripper_sim::geometry::ObjectModel;
 use gripper_bridge::schedule::build_schedule;
-use gripper_sim::sim::{SimOptions, World};
-use gripper_sim::simcore::{FaultPlan, SimCore};
 use gripper_bridge::sim_process::{serve, SimProcessOptions, SimSignals};
 use gripper_bridge::transport::DEFAULT_CONTROLLER;
+use gripper_sim::geometry::ObjectModel;
+use gripper_sim::sim::{SimOptions, World};
+use gripper_sim::simcore::{FaultPlan, SimCore};
 use planner_core::graph_file::Graph;
 use planner_core::search::Searcher;
 use planner_core::{Gripper, Polyhedron};
@@ -317,7 +317,6 @@ fn run(a: RunArgs) -> Result<ExitCode> {
         ExitCode::from(3)
     })
 }
-
 
 fn print_outcome(a: &RunArgs, outcome: &RunOutcome) -> Result<()> {
     let RunOutcome {

@@ -19,8 +19,8 @@ use std::time::{Duration, Instant};
 use planner_server::transport::Backoff;
 
 use crate::controller::ControllerError;
-use gripper_sim::simcore::{Job, Received, SimCore};
 use crate::transport::{ControllerEndpoint, POLL};
+use gripper_sim::simcore::{Job, Received, SimCore};
 
 /// How the process runs.
 #[derive(Clone, Debug)]

@@ -16,12 +16,13 @@ use std::time::{Duration, Instant};
 
 use gripper_bridge::bridge::{ExecOptions, Executor, Fault, PlanContext, RunReport};
 use gripper_bridge::controller::LocalController;
-use gripper_sim::geometry::{step_pose, ObjectModel, POSE_TOLERANCE};
 use gripper_bridge::schedule::COMMANDS_PER_STEP;
+use gripper_sim::geometry::{ObjectModel, POSE_TOLERANCE};
 use gripper_sim::sim::{SimMotion, SimOptions, World};
 use gripper_sim::simcore::{FaultPlan, InjectedFault, SimCore};
 use planner_core::graph_file::{write_graph, Graph, GraphData};
 use planner_core::pipeline::{build, Built, EdgeMethod, Quiet};
+use planner_core::pose;
 use planner_core::search::Searcher;
 use planner_core::{Gripper, Polyhedron};
 use rand::rngs::StdRng;
@@ -151,7 +152,7 @@ fn close_from(w: &World, b: &PlanStep, pose: Pose, start_jaw: f64) -> Option<boo
             speed: g.approach_speed,
         }) {
             Ok(t) => t.samples.last().and_then(|s| s.pose).is_some_and(|p| {
-                w.model().pose_error(&p, &step_pose(b)) <= w.model().pose_tolerance()
+                w.model().pose_error(&p, &pose::of_step(b)) <= w.model().pose_tolerance()
             }),
             // Jammed or a collision: certainly not at b.
             Err(_) => false,
@@ -326,7 +327,7 @@ fn multi_step_plans_execute_and_every_command_is_sent_once_in_order() {
             y: fin.y,
             theta: fin.theta,
         };
-        assert!(model().pose_error(&p, &step_pose(&goal)) <= model().pose_tolerance());
+        assert!(model().pose_error(&p, &pose::of_step(&goal)) <= model().pose_tolerance());
         let sched: Vec<u32> = rep.sent.iter().skip(1).map(|s| s.schedule_seq).collect();
         assert_eq!(
             sched,

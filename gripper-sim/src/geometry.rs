@@ -17,11 +17,11 @@
 //! contact sinusoid's amplitude), a few 1e-6 × size here — well inside the pose tolerance,
 //! while a slipped object is off by a good fraction of the size.
 
-use nalgebra::{Matrix3, Point3, Vector2, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 use planner_core::contact::BaseFrame;
 use planner_core::graph_file::ObjectMeta;
 use planner_core::mesh::{MeshError, Polyhedron};
-use planner_core::search::wrap_angle;
+use planner_core::pose;
 use planner_core::Gripper;
 use schemas::ipc::{PlanStep, Pose};
 
@@ -134,18 +134,7 @@ impl ObjectModel {
 
     /// The object stored in a graph file's metadata.
     pub fn from_meta(meta: &ObjectMeta) -> Result<ObjectModel, MeshError> {
-        let vertices = meta
-            .vertices
-            .iter()
-            .map(|v| Point3::new(v[0], v[1], v[2]))
-            .collect();
-        let polygons = meta
-            .faces
-            .iter()
-            .map(|f| f.iter().map(|&v| v as usize).collect())
-            .collect();
-        let poly = Polyhedron::from_polygons(vertices, polygons, "graph metadata")?;
-        Ok(ObjectModel::new(poly))
+        Ok(ObjectModel::new(meta.polyhedron()?))
     }
 
     /// The polyhedron.
@@ -158,10 +147,10 @@ impl ObjectModel {
         self.poly.size()
     }
 
-    /// `L`, the length that turns an angle into a distance in the pose metric: half the
-    /// size.
+    /// `L`, the length that turns an angle into a distance in the pose metric
+    /// ([`planner_core::pose::lever`]).
     pub fn lever(&self) -> f64 {
-        0.5 * self.poly.size()
+        pose::lever(self.poly.size())
     }
 
     /// Number of faces.
@@ -269,13 +258,9 @@ impl ObjectModel {
         [-n.x, -n.y, -dtheta]
     }
 
-    /// The pose error `d = sqrt(Δx² + Δy² + (L wrap(Δθ))²)`; infinite across base faces.
+    /// The pose error: the project's pose metric ([`planner_core::pose::distance`]).
     pub fn pose_error(&self, a: &Pose, b: &Pose) -> f64 {
-        if a.base_face != b.base_face {
-            return f64::INFINITY;
-        }
-        let da = self.lever() * wrap_angle(a.theta - b.theta);
-        ((a.x - b.x).powi(2) + (a.y - b.y).powi(2) + da * da).sqrt()
+        pose::distance(a, b, self.lever())
     }
 
     /// The largest acceptable pose error in length units.
@@ -317,16 +302,6 @@ impl ObjectModel {
     }
 }
 
-/// The pose of a plan configuration.
-pub fn step_pose(s: &PlanStep) -> Pose {
-    Pose {
-        base_face: s.base_face,
-        x: s.x,
-        y: s.y,
-        theta: s.theta,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -336,7 +311,7 @@ mod tests {
         // Unit cube from 0 to 10: distances to faces, edges, corners, and inside.
         let mut v = Vec::new();
         for i in 0..8u32 {
-            v.push(Point3::new(
+            v.push(nalgebra::Point3::new(
                 10.0 * (i & 1) as f64,
                 10.0 * ((i >> 1) & 1) as f64,
                 10.0 * ((i >> 2) & 1) as f64,
@@ -424,7 +399,7 @@ mod tests {
     #[test]
     fn rebuilt_object_keeps_face_numbers_and_poses() {
         let poly = Polyhedron::bundled();
-        let meta = planner_core::pipeline::object_meta(&poly);
+        let meta = ObjectMeta::of(&poly);
         let m = ObjectModel::from_meta(&meta).expect("rebuild");
         let direct = ObjectModel::new(poly);
         for f in 0..direct.num_faces() as u32 {

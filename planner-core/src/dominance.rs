@@ -21,7 +21,8 @@
 
 use crate::contact::{pin_lines, rot2, PinLine};
 use crate::grasp::Enumeration;
-use crate::ics::{range_half_width, wrap};
+use crate::ics::range_half_width;
+use crate::pose::wrap_angle as wrap;
 use crate::Gripper;
 use nalgebra::Vector2;
 use rayon::prelude::*;

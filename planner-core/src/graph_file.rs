@@ -17,6 +17,7 @@
 
 use crate::gripper::Gripper;
 use crate::labels::{self, Adjacency, LabelView, Labels, LabelsSkipped, BYTES_PER_ENTRY};
+use crate::mesh::{MeshError, Polyhedron};
 use crate::progress::{Progress, Quiet};
 use bytemuck::{Pod, Zeroable};
 use schemas::ConfigRecord;
@@ -36,6 +37,41 @@ pub struct ObjectMeta {
     pub vertices: Vec<[f64; 3]>,
     /// Face loops into `vertices`, counter-clockwise seen from outside, in face order.
     pub faces: Vec<Vec<u32>>,
+}
+
+impl ObjectMeta {
+    /// The description of `poly`: its vertices and face loops, in its face order.
+    pub fn of(poly: &Polyhedron) -> ObjectMeta {
+        ObjectMeta {
+            vertices: poly.vertices().iter().map(|p| [p.x, p.y, p.z]).collect(),
+            faces: poly
+                .faces()
+                .iter()
+                .map(|f| f.loop_.iter().map(|&v| v as u32).collect())
+                .collect(),
+        }
+    }
+
+    /// The polyhedron again, with the same face numbers (the loops are its maximal faces
+    /// already, so nothing merges), checked like any mesh.
+    pub fn polyhedron(&self) -> Result<Polyhedron, MeshError> {
+        let vertices = self
+            .vertices
+            .iter()
+            .map(|v| nalgebra::Point3::new(v[0], v[1], v[2]))
+            .collect();
+        let polygons = self
+            .faces
+            .iter()
+            .map(|f| f.iter().map(|&v| v as usize).collect())
+            .collect();
+        Polyhedron::from_polygons(vertices, polygons, "graph metadata")
+    }
+
+    /// The object's size (bounding-box diagonal), without rebuilding the polyhedron.
+    pub fn size(&self) -> f64 {
+        crate::pose::size_of(self.vertices.iter().copied())
+    }
 }
 
 /// Metadata of a graph: what it was built from, encoded with bincode in its own section.

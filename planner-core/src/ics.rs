@@ -26,17 +26,6 @@ use crate::Gripper;
 use nalgebra::{Matrix2, Vector2};
 use std::f64::consts::PI;
 
-/// Wrap an angle to (-π, π].
-pub fn wrap(a: f64) -> f64 {
-    let mut a = a % (2.0 * PI);
-    if a <= -PI {
-        a += 2.0 * PI;
-    } else if a > PI {
-        a -= 2.0 * PI;
-    }
-    a
-}
-
 /// The jaw separation of the contact sinusoid at θ: the lowest δ at which T(δ, θ) is
 /// non-empty.
 pub fn contact_jaw(layer: &Layer, jaw0: f64, theta: f64) -> f64 {

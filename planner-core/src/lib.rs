@@ -15,6 +15,7 @@
 //! * [`labels`]: exact distance labels (a 2-hop cover) stored in the graph file.
 //! * [`search`]: shortest plans on a mapped graph.
 //! * [`export`]: the JSON/CSV export that outside checks read.
+//! * [`pose`]: the pose conventions every part shares (angle wrap, pose metric).
 
 // Strict geometric tests are written `!(x > tau)` on purpose: a NaN must fail them.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -29,6 +30,7 @@ pub mod ics;
 pub mod labels;
 pub mod mesh;
 pub mod pipeline;
+pub mod pose;
 pub mod progress;
 pub mod search;
 

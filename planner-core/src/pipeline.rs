@@ -48,18 +48,6 @@ impl Built {
     }
 }
 
-/// Metadata describing `poly` and `gripper`.
-pub fn object_meta(poly: &Polyhedron) -> ObjectMeta {
-    ObjectMeta {
-        vertices: poly.vertices().iter().map(|p| [p.x, p.y, p.z]).collect(),
-        faces: poly
-            .faces()
-            .iter()
-            .map(|f| f.loop_.iter().map(|&v| v as u32).collect())
-            .collect(),
-    }
-}
-
 /// Enumerate the configurations of `poly` on `gripper` and build the transition graph.
 pub fn build(
     poly: &Polyhedron,
@@ -84,7 +72,7 @@ pub fn build(
     progress.finish();
     let edge_seconds = start.elapsed().as_secs_f64();
     let meta = GraphMeta {
-        object: object_meta(poly),
+        object: ObjectMeta::of(poly),
         gripper: gripper.clone(),
         object_source: sources.0.to_string(),
         gripper_source: sources.1.to_string(),

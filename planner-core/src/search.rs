@@ -161,7 +161,7 @@ impl<'g> Searcher<'g> {
         self.generation
     }
 
-#[cfg(test)]
+    #[cfg(test)]
     pub(crate) fn set_generation(&mut self, g: u32) {
         self.generation = g;
     }
@@ -422,7 +422,11 @@ impl<'g> Searcher<'g> {
             if c.base_face != base_face {
                 continue;
             }
-            let (dx, dy, da) = (x - c.x, y - c.y, scale * wrap_angle(theta - c.theta));
+            let (dx, dy, da) = (
+                x - c.x,
+                y - c.y,
+                scale * crate::pose::wrap_angle(theta - c.theta),
+            );
             let d2 = dx * dx + dy * dy + da * da;
             // A NaN (only in a damaged file opened without checksums) would never lose a
             // comparison and so stick as the answer; skip it instead.
@@ -434,30 +438,6 @@ impl<'g> Searcher<'g> {
             }
         }
         best.map(|(_, id)| id)
-    }
-}
-
-/// An angle taken to (-π, π].
-pub fn wrap_angle(a: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    // Differences of two angles in (-π, π] need at most one turn added or removed; the
-    // general remainder (a division) is only for larger inputs. `nearest` calls this
-    // once per configuration.
-    let r = if a > PI {
-        a - TAU
-    } else if a <= -PI {
-        a + TAU
-    } else {
-        a
-    };
-    if r > -PI && r <= PI {
-        return r;
-    }
-    let r = a.rem_euclid(TAU);
-    if r > PI {
-        r - TAU
-    } else {
-        r
     }
 }
 
@@ -876,25 +856,5 @@ mod tests {
         assert_eq!(s.nearest(0, 0.25, 0.0, -pi + 0.01, 0.0), Some(0));
         assert_eq!(s.nearest(0, 0.3, 0.0, -pi + 0.01, 0.0), Some(1));
         assert_eq!(s.nearest(1, 0.0, 0.0, 0.0, 1.0), None);
-    }
-
-    #[test]
-    fn wrap_angle_lands_in_the_half_open_interval() {
-        let pi = std::f64::consts::PI;
-        assert_eq!(wrap_angle(0.0), 0.0);
-        assert_eq!(wrap_angle(pi), pi);
-        assert_eq!(wrap_angle(-pi), pi);
-        assert!((wrap_angle(3.0 * pi) - pi).abs() < 1e-12);
-        assert!((wrap_angle(-0.5) + 0.5).abs() < 1e-15);
-        assert!((wrap_angle(2.0 * pi + 0.25) - 0.25).abs() < 1e-12);
-        for i in -100..100 {
-            let a = i as f64 * 0.37;
-            let w = wrap_angle(a);
-            assert!(w > -pi && w <= pi, "{w}");
-            // The same angle: a whole number of turns away.
-            let turns = (a - w) / std::f64::consts::TAU;
-            assert!((turns - turns.round()).abs() < 1e-12, "{a} -> {w}");
-        }
-        assert!(wrap_angle(f64::NAN).is_nan());
     }
 }

@@ -126,7 +126,7 @@ fn assert_same_as_brute(poly: &Polyhedron, g: &Gripper, what: &str) -> usize {
             "{what}: position"
         );
         assert!(
-            planner_core::ics::wrap(c.theta - b.theta).abs() < 1e-7,
+            planner_core::pose::wrap_angle(c.theta - b.theta).abs() < 1e-7,
             "{what}: theta"
         );
     }

@@ -23,7 +23,7 @@ use std::fmt::Write as _;
 
 use nalgebra::{Matrix3, Point3, Vector2, Vector3};
 use planner_core::contact::{line_intersection, pin_lines, BaseFrame, FaceTriple, PinLine};
-use planner_core::graph_file::{Graph, GraphMeta, ObjectMeta};
+use planner_core::graph_file::{Graph, GraphMeta};
 use planner_core::grasp::Layer;
 use planner_core::ics::range_half_width;
 use planner_core::mesh::{MeshError, Polyhedron};
@@ -81,7 +81,7 @@ impl Scene {
     /// The faces are rebuilt from the stored loops; they are already maximal and in face
     /// order, so the rebuilt polyhedron numbers them as the graph does.
     pub fn from_meta(meta: &GraphMeta) -> Result<Scene, RenderError> {
-        let poly = polyhedron_from_meta(&meta.object)?;
+        let poly = meta.object.polyhedron()?;
         Ok(Scene::new(poly, meta.gripper.clone(), &meta.object_source))
     }
 
@@ -123,21 +123,6 @@ impl Scene {
         }
         Ok(())
     }
-}
-
-/// Rebuilds the object of a graph file (`meta.object`) as a polyhedron.
-pub fn polyhedron_from_meta(object: &ObjectMeta) -> Result<Polyhedron, RenderError> {
-    let vertices = object
-        .vertices
-        .iter()
-        .map(|v| Point3::new(v[0], v[1], v[2]))
-        .collect();
-    let faces = object
-        .faces
-        .iter()
-        .map(|f| f.iter().map(|&v| v as usize).collect())
-        .collect();
-    Ok(Polyhedron::from_polygons(vertices, faces, "graph")?)
 }
 
 // ---------------------------------------------------------------------------------------

@@ -11,9 +11,9 @@ use std::path::{Path, PathBuf};
 use planner_core::graph_file::{write_graph, Graph, GraphData};
 use planner_core::mesh::Polyhedron;
 use planner_core::pipeline::{build, EdgeMethod, Quiet};
+use planner_core::search::far_pair;
 use planner_core::search::Searcher;
 use planner_core::Gripper;
-use planner_core::search::far_pair;
 use planner_render::{self as render, GraphSummary, Scene};
 use schemas::ConfigRecord;
 

@@ -10,7 +10,6 @@
 //! * [`transport`]: what the server, the echo service and the clients must agree on
 //!   (service limits, port types, the polling backoff).
 
-
 pub mod client;
 pub mod echo;
 pub mod loadtest;

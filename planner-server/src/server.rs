@@ -325,8 +325,7 @@ impl<'g> Ctx<'g> {
             loading,
             jaw_max: meta.gripper.jaw_max,
             num_faces: meta.object.faces.len() as u32,
-            // The library's convention: half the object's size.
-            locate_scale: 0.5 * object_size(&meta.object.vertices),
+            locate_scale: planner_core::pose::lever(meta.object.size()),
             steps: Vec::with_capacity(MAX_REPLY_CONFIGS),
             version: server_version(),
         }
@@ -644,24 +643,6 @@ pub fn plan_error_status(e: &PlanError, limit: u32) -> (Status, u32) {
         }
         PlanError::Unreachable(Unreachable::NotReachable) => (Status::NotReachable, 0),
         PlanError::StepLimit { .. } => (Status::StepLimitExceeded, limit),
-    }
-}
-
-/// The diagonal of the bounding box of the object's vertices (1 for an empty object).
-fn object_size(vertices: &[[f64; 3]]) -> f64 {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for v in vertices {
-        for k in 0..3 {
-            lo[k] = lo[k].min(v[k]);
-            hi[k] = hi[k].max(v[k]);
-        }
-    }
-    let d: f64 = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
-    if d.is_finite() && d > 0.0 {
-        d
-    } else {
-        1.0
     }
 }
 

@@ -26,7 +26,7 @@ use std::time::{Duration, Instant};
 
 use planner_core::graph_file::{write_graph, Graph, GraphData};
 use planner_core::pipeline::{build, EdgeMethod, Quiet};
-use planner_core::search::wrap_angle;
+use planner_core::pose;
 use planner_core::{Gripper, Polyhedron};
 use planner_server::client::PlannerClient;
 use serde_json::Value;
@@ -362,8 +362,8 @@ fn final_error(log: &[Value], id: u32) -> f64 {
         p["y"].as_f64().expect("y"),
         p["theta"].as_f64().expect("theta"),
     );
-    let l = 0.5 * g.size;
-    ((x - c.x).powi(2) + (y - c.y).powi(2) + (l * wrap_angle(t - c.theta)).powi(2)).sqrt()
+    let l = pose::lever(g.size);
+    ((x - c.x).powi(2) + (y - c.y).powi(2) + (l * pose::wrap_angle(t - c.theta)).powi(2)).sqrt()
 }
 
 fn tolerance() -> f64 {

@@ -380,7 +380,7 @@ fn bundled_graph_is(path: &Path) -> bool {
         return false;
     };
     let meta = g.meta();
-    meta.object == planner_core::pipeline::object_meta(&Polyhedron::bundled())
+    meta.object == planner_core::graph_file::ObjectMeta::of(&Polyhedron::bundled())
         && meta.gripper == Gripper::bundled()
 }
 

@@ -94,16 +94,12 @@ fn spawn(
 /// The planner server on `service`, serving `graph`.
 pub fn planner(graph: PathBuf, service: String) -> Result<Service> {
     let control = ServerControl::default();
-    spawn(
-        "planner server",
-        control.shutdown.clone(),
-        move |ready| {
-            let server = PlannerServer::start(ServerConfig { graph, service })?;
-            ready();
-            server.run(&control);
-            Ok(())
-        },
-    )
+    spawn("planner server", control.shutdown.clone(), move |ready| {
+        let server = PlannerServer::start(ServerConfig { graph, service })?;
+        ready();
+        server.run(&control);
+        Ok(())
+    })
 }
 
 /// The simulated controller `controller`, for the object and gripper of `graph`, moving

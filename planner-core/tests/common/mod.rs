@@ -277,7 +277,7 @@ pub fn immobilizing_theta(
     let root = (-a).atan2(b);
     let k = [10, 10, 10];
     for theta in [root, root + std::f64::consts::PI] {
-        let theta = planner_core::ics::wrap(theta);
+        let theta = planner_core::pose::wrap_angle(theta);
         let d = |th: f64| solve_contacts(poly, g, base, faces, cells, &k, th).map(|s| s.2);
         let (Some(d0), Some(dm), Some(dp)) = (d(theta), d(theta - 1e-3), d(theta + 1e-3)) else {
             continue;
