@@ -7,7 +7,9 @@ use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
-use gripper_bridge::run::{event_line, Progress, RunOptions, RunOutcome, Start};
+use cli_contract::errln;
+use cli_contract::exit::{Exit, Failure};
+use gripper_bridge::run::{event_line, Progress, RunError, RunOptions, RunOutcome, Start};
 use gripper_bridge::schedule::build_schedule;
 use gripper_bridge::sim_process::{serve, SimProcessOptions, SimSignals};
 use gripper_bridge::transport::DEFAULT_CONTROLLER;
@@ -135,17 +137,28 @@ struct RunArgs {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let json = matches!(&cli.command, Command::Run(a) if a.json)
+        || matches!(cli.command, Command::Schedule(_));
     let result = match cli.command {
-        Command::Schedule(a) => schedule(a).map(|()| ExitCode::SUCCESS),
-        Command::Sim(a) => sim(a).map(|()| ExitCode::SUCCESS),
+        Command::Schedule(a) => schedule(a).map(|()| Exit::Success),
+        Command::Sim(a) => sim(a).map(|()| Exit::Success),
         Command::Run(a) => run(a),
     };
     match result {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("gripper-bridge: error: {e:#}");
-            ExitCode::from(1)
+        Ok(exit) => ExitCode::from(exit.code()),
+        // One message per error, the exit status from what failed (docs/api.md).
+        Err(e) => cli_contract::out::fail(&failure_of(&e), json),
+    }
+}
+
+/// The exit status and status name of a failed command.
+fn failure_of(e: &anyhow::Error) -> Failure {
+    let message = format!("{e:#}");
+    match e.downcast_ref::<RunError>() {
+        Some(RunError::Controller { .. }) => {
+            Failure::new(Exit::Unreachable, "controller_unreachable", message)
         }
+        _ => cli_contract::exit::classify(e.as_ref(), message),
     }
 }
 
@@ -202,7 +215,7 @@ fn schedule(a: ScheduleArgs) -> Result<()> {
         total_duration: s.total_duration,
         commands: &s.commands,
     };
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    cli_contract::out::json_of(&out);
     Ok(())
 }
 
@@ -256,7 +269,7 @@ fn sim(a: SimArgs) -> Result<()> {
         state_period: Duration::from_millis(a.state_period_ms.max(1)),
     };
     let stats = serve(core, &popts, &signals, &mut || {
-        eprintln!(
+        errln!(
             "gripper-bridge sim: controller `{}` ready (pid {}, time scale {})",
             a.controller,
             std::process::id(),
@@ -264,15 +277,19 @@ fn sim(a: SimArgs) -> Result<()> {
         );
     })
     .context("the simulated controller failed")?;
-    eprintln!(
+    errln!(
         "gripper-bridge sim: stopped ({} received, {} executed, {} refused)",
-        stats.received, stats.executed, stats.refused
+        stats.received,
+        stats.executed,
+        stats.refused
     );
     let _ = signals.shutdown.load(Ordering::SeqCst);
     Ok(())
 }
 
-fn run(a: RunArgs) -> Result<ExitCode> {
+/// `gripper-bridge run`: exit status 0 when the plan ran to its end, 1 when the run
+/// failed (the outcome says why), 2 or 3 when it could not start (docs/api.md).
+fn run(a: RunArgs) -> Result<Exit> {
     quiet_ipc_logs();
     let start = match (&a.resume, a.from, a.to) {
         (Some(p), _, _) => Start::Resume(p.clone()),
@@ -297,7 +314,7 @@ fn run(a: RunArgs) -> Result<ExitCode> {
     let outcome = gripper_bridge::run::run(&start, &opts, &mut |p| match p {
         Progress::Planned { path, completed } => {
             total = path.len().saturating_sub(1);
-            eprintln!(
+            errln!(
                 "plan {} -> {}: {total} steps {path:?}{}",
                 path.first().copied().unwrap_or(0),
                 path.last().copied().unwrap_or(0),
@@ -308,13 +325,13 @@ fn run(a: RunArgs) -> Result<ExitCode> {
                 }
             );
         }
-        Progress::Event(e) => eprintln!("{}", event_line(e, total)),
+        Progress::Event(e) => errln!("{}", event_line(e, total)),
     })?;
     print_outcome(&a, &outcome)?;
     Ok(if outcome.report.failure.is_none() {
-        ExitCode::SUCCESS
+        Exit::Success
     } else {
-        ExitCode::from(3)
+        Exit::NoPlan
     })
 }
 
@@ -329,7 +346,7 @@ fn print_outcome(a: &RunArgs, outcome: &RunOutcome) -> Result<()> {
     } = outcome;
     match &report.failure {
         None => match report.final_pose {
-            Some(p) => eprintln!(
+            Some(p) => errln!(
                 "success: object at configuration {to}'s pose (base {}, x {:.6}, y {:.6}, θ {:.6}), \
                  error {:.2e} (tolerance {:.2e})",
                 p.base_face,
@@ -339,10 +356,10 @@ fn print_outcome(a: &RunArgs, outcome: &RunOutcome) -> Result<()> {
                 report.final_pose_error.unwrap_or(f64::NAN),
                 report.pose_tolerance
             ),
-            None => eprintln!("success: {} steps done (the controller does not report the pose)", report.completed_steps),
+            None => errln!("success: {} steps done (the controller does not report the pose)", report.completed_steps),
         },
         Some(f) => {
-            eprintln!(
+            errln!(
                 "FAILED at step {} of {}{}: {}",
                 f.step,
                 report.total_steps,
@@ -352,7 +369,7 @@ fn print_outcome(a: &RunArgs, outcome: &RunOutcome) -> Result<()> {
                     .unwrap_or_default(),
                 f.fault
             );
-            eprintln!(
+            errln!(
                 "  safe state: nothing more sent; the controller holds jaw and pins. Resume with \
                  --resume-from {} (or --resume STATE_FILE)",
                 f.completed_steps
@@ -361,7 +378,8 @@ fn print_outcome(a: &RunArgs, outcome: &RunOutcome) -> Result<()> {
     }
     if a.json {
         let out = json!({
-            "outcome": if report.failure.is_none() { "success" } else { "failure" },
+            "status": "ok",
+            "outcome": if report.failure.is_none() { "succeeded" } else { "failed" },
             "from": from,
             "to": to,
             "path": path,
@@ -370,7 +388,7 @@ fn print_outcome(a: &RunArgs, outcome: &RunOutcome) -> Result<()> {
             "request_to_first_command_us": report.first_command_us,
             "report": report,
         });
-        println!("{}", serde_json::to_string(&out)?);
+        cli_contract::out::json(out);
     }
     Ok(())
 }

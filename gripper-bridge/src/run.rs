@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use gripper_sim::geometry::ObjectModel;
 use planner_core::graph_file::Graph;
-use planner_server::client::PlannerClient;
+use planner_server::client::{ClientError, PlannerClient};
 use schemas::ipc::Goal;
 use thiserror::Error;
 
@@ -77,23 +77,25 @@ pub struct RunOutcome {
 /// Why a run could not start, or its progress could not be recorded.
 #[derive(Debug, Error)]
 pub enum RunError {
-    /// The planner service did not answer.
-    #[error("cannot reach the planner server on `{service}`: {reason}")]
+    /// The planner service did not answer, or refused a request.
+    #[error("the planner server on `{service}`")]
     Planner {
         /// The service.
         service: String,
-        /// Why.
-        reason: String,
+        /// What went wrong.
+        #[source]
+        source: ClientError,
     },
     /// The planner found no plan.
-    #[error("no plan from {from} to {to}: {reason}")]
+    #[error("no plan from {from} to {to}")]
     NoPlan {
         /// Start.
         from: u32,
         /// Goal.
         to: u32,
-        /// The planner's reason.
-        reason: String,
+        /// The planner's answer.
+        #[source]
+        source: ClientError,
     },
     /// The graph file is missing, unreadable or not the one served.
     #[error("{0}")]
@@ -151,13 +153,13 @@ pub fn run(
         Start::Plan { .. } => None,
     };
     let setup_start = Instant::now();
-    let planner_err = |reason: String| RunError::Planner {
+    let planner_err = |source: ClientError| RunError::Planner {
         service: opts.service.clone(),
-        reason,
+        source,
     };
-    let mut client = PlannerClient::connect(&opts.service, opts.connect_timeout)
-        .map_err(|e| planner_err(e.to_string()))?;
-    let info = client.info().map_err(|e| planner_err(e.to_string()))?;
+    let mut client =
+        PlannerClient::connect(&opts.service, opts.connect_timeout).map_err(planner_err)?;
+    let info = client.info().map_err(planner_err)?;
     let graph_path = match (&opts.graph, &info.graph_path) {
         (Some(p), _) => p.clone(),
         (None, Some(p)) => p.clone(),
@@ -212,11 +214,7 @@ pub fn run(
             let steps = r
                 .path
                 .iter()
-                .map(|&id| {
-                    client
-                        .describe(id)
-                        .map_err(|e| planner_err(format!("cannot describe {id}: {e}")))
-                })
+                .map(|&id| client.describe(id).map_err(planner_err))
                 .collect::<Result<Vec<_>, _>>()?;
             (r.from, r.to, steps, r.completed_steps)
         }
@@ -228,14 +226,9 @@ pub fn run(
                 completed,
             },
         ) => {
-            let reply =
-                client
-                    .plan(from, Goal::Config(to), None)
-                    .map_err(|e| RunError::NoPlan {
-                        from,
-                        to,
-                        reason: e.to_string(),
-                    })?;
+            let reply = client
+                .plan(from, Goal::Config(to), None)
+                .map_err(|source| RunError::NoPlan { from, to, source })?;
             (from, to, reply.configs, completed)
         }
         (None, Start::Resume(_)) => unreachable!("a resume has its record"),

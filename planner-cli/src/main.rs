@@ -35,8 +35,23 @@ enum Command {
     Demo(cli_demo::DemoArgs),
 }
 
+impl Command {
+    /// Whether the command was asked for JSON: its errors then come as a JSON document
+    /// on standard output too.
+    fn wants_json(&self) -> bool {
+        match self {
+            Command::Build(a) => a.json,
+            Command::Plan(a) => a.json,
+            Command::Query(a) => a.json,
+            Command::Loadtest(a) => a.json,
+            Command::Export(_) | Command::Serve(_) | Command::Render(_) | Command::Demo(_) => false,
+        }
+    }
+}
+
 fn main() {
     let cli = Cli::parse();
+    let json = cli.command.wants_json();
     let result = match cli.command {
         Command::Build(args) => cli_build::run_build(&args),
         Command::Export(args) => cli_build::run_export(&args),
@@ -47,11 +62,11 @@ fn main() {
         Command::Render(args) => cli_render::run(&args),
         Command::Demo(args) => cli_demo::run(&args),
     };
-    // `{:#}` prints the whole cause chain on one line, without the backtrace that
-    // returning the error from main would add under RUST_BACKTRACE.
+    // One message per error: the cause chain on one line (`{:#}`), the exit status from
+    // what failed (docs/api.md).
     if let Err(e) = result {
-        eprintln!("error: {e:#}");
-        std::process::exit(1);
+        let failure = cli_contract::exit::classify(e.as_ref(), format!("{e:#}"));
+        cli_contract::out::fail(&failure, json);
     }
 }
 

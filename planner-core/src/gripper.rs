@@ -14,13 +14,13 @@ use serde::{Deserialize, Serialize};
 #[derive(thiserror::Error, Debug)]
 pub enum GripperError {
     /// The file could not be read.
-    #[error("{file}: cannot read the gripper file: {source}")]
+    #[error("{file}: cannot read the gripper file: {error}")]
     Io {
         /// The file.
         file: String,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
+        /// The underlying error (in the message, so not also a `source`: a cause chain
+        /// printed whole would repeat it).
+        error: std::io::Error,
     },
     /// The text is not valid TOML.
     #[error("{file}{}: invalid TOML: {message}", line_suffix(.line))]
@@ -167,9 +167,9 @@ impl Gripper {
     /// Loads and validates a gripper file.
     pub fn load(path: &Path) -> Result<Gripper, GripperError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| GripperError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| GripperError::Io {
             file: file.clone(),
-            source,
+            error,
         })?;
         Gripper::from_toml_str(&text, &file)
     }

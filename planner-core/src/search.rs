@@ -69,6 +69,23 @@ pub enum PlanError {
     },
 }
 
+impl PlanError {
+    /// The wire protocol's status for this error: one vocabulary for the server, the
+    /// command lines and the clients.
+    pub fn status(&self) -> schemas::ipc::Status {
+        use schemas::ipc::Status;
+        match self {
+            PlanError::UnknownConfig { .. } => Status::UnknownConfig,
+            PlanError::Unreachable(Unreachable::OtherBaseFace) => Status::UnreachableOtherBaseFace,
+            PlanError::Unreachable(Unreachable::OtherComponent) => {
+                Status::UnreachableOtherComponent
+            }
+            PlanError::Unreachable(Unreachable::NotReachable) => Status::NotReachable,
+            PlanError::StepLimit { .. } => Status::StepLimitExceeded,
+        }
+    }
+}
+
 fn step_limit_message(limit: u32, needed: Option<u32>) -> String {
     match needed {
         Some(n) => format!("the shortest plan takes {n} steps, more than the limit of {limit}"),

@@ -21,7 +21,7 @@ use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::node::Node;
 use iceoryx2::prelude::*;
 use planner_core::graph_file::{Graph, GraphFileError};
-use planner_core::search::{PlanError, Searcher, Unreachable};
+use planner_core::search::{PlanError, Searcher};
 use schemas::ipc::{
     encode_version, Field, Goal, PlanStep, Pose, ReplyHeader, Request, Status, WireRequest,
     MAX_REPLY_CONFIGS, PROTOCOL_VERSION,
@@ -49,7 +49,7 @@ pub fn server_version() -> u32 {
 pub enum ServerError {
     /// The graph file is missing, unreadable or fails validation (the library's message
     /// names the file).
-    #[error("cannot serve the graph: {source}")]
+    #[error("cannot serve the graph")]
     Graph {
         /// The file.
         path: PathBuf,
@@ -635,15 +635,12 @@ impl<'g> Ctx<'g> {
 /// The reply status and detail for a library error (`limit` is the request's step limit,
 /// `u32::MAX` for none).
 pub fn plan_error_status(e: &PlanError, limit: u32) -> (Status, u32) {
-    match e {
-        PlanError::UnknownConfig { id, .. } => (Status::UnknownConfig, *id),
-        PlanError::Unreachable(Unreachable::OtherBaseFace) => (Status::UnreachableOtherBaseFace, 0),
-        PlanError::Unreachable(Unreachable::OtherComponent) => {
-            (Status::UnreachableOtherComponent, 0)
-        }
-        PlanError::Unreachable(Unreachable::NotReachable) => (Status::NotReachable, 0),
-        PlanError::StepLimit { .. } => (Status::StepLimitExceeded, limit),
-    }
+    let detail = match e {
+        PlanError::UnknownConfig { id, .. } => *id,
+        PlanError::StepLimit { .. } => limit,
+        PlanError::Unreachable(_) => 0,
+    };
+    (e.status(), detail)
 }
 
 /// Starts a server on `config` and serves until `control.shutdown` is set.

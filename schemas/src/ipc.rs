@@ -25,7 +25,7 @@ use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of the wire protocol; bumped whenever a layout or a meaning changes.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Most configurations in one reply; longer answers come in several parts.
 pub const MAX_REPLY_CONFIGS: usize = 256;
@@ -75,7 +75,7 @@ pub mod goal_kind {
 /// planner requires it to be zero, and `reserved` to be zero always.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
-#[type_name("planner-ipc/WireRequest/v1")]
+#[type_name("planner-ipc/WireRequest/v2")]
 pub struct WireRequest {
     /// Must be [`PROTOCOL_VERSION`].
     pub version: u32,
@@ -529,7 +529,7 @@ impl Status {
 /// `min(total - offset, MAX_REPLY_CONFIGS)` of them, starting at index `offset`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, ZeroCopySend)]
-#[type_name("planner-ipc/ReplyHeader/v1")]
+#[type_name("planner-ipc/ReplyHeader/v2")]
 pub struct ReplyHeader {
     /// [`PROTOCOL_VERSION`] of the server.
     pub version: u32,
@@ -607,7 +607,7 @@ impl ReplyHeader {
 /// One configuration of a reply: everything needed to execute a plan without the graph.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
-#[type_name("planner-ipc/PlanStep/v1")]
+#[type_name("planner-ipc/PlanStep/v2")]
 pub struct PlanStep {
     /// Configuration id.
     pub id: u32,
@@ -617,16 +617,24 @@ pub struct PlanStep {
     pub faces: [u32; 3],
     /// `[q, r, k]` of each pin.
     pub pins: [[u32; 3]; 3],
-    /// Jaw separation δ0.
+    /// Jaw separation δ0 (length units: mm for the shipped files).
     pub jaw: f64,
-    /// Usable jaw bound δ' = min(δ*, jaw_max).
+    /// Usable jaw bound δ' = min(δ*, jaw_max) (length units).
     pub jaw_usable: f64,
-    /// Gripper x of the base face's centroid.
+    /// Gripper x of the base face's centroid (length units).
     pub x: f64,
-    /// Gripper y of the base face's centroid.
+    /// Gripper y of the base face's centroid (length units).
     pub y: f64,
-    /// Orientation θ.
+    /// Orientation θ (radians, in (−π, π]).
     pub theta: f64,
+    /// The critical jaw separation δ* (length units; not capped at `jaw_max`).
+    pub jaw_critical: f64,
+    /// The margin (length units; `model.md`, "Capture and robustness") of the pose the
+    /// object comes from for this configuration: for s_k (k >= 1) of a plan, that of
+    /// s_(k-1)'s pose; for s_0 of a plan from a pose box, and in a capture reply, the
+    /// box's; `+inf` where the object comes from nowhere (s_0 of a plan from an id, a
+    /// Describe).
+    pub margin: f64,
 }
 
 impl PlanStep {
@@ -643,6 +651,8 @@ impl PlanStep {
             x: rec.x,
             y: rec.y,
             theta: rec.theta,
+            jaw_critical: rec.jaw_critical,
+            margin: f64::INFINITY,
         }
     }
 }
@@ -695,7 +705,7 @@ mod tests {
     fn layouts_have_no_padding() {
         // Pod derives already refuse padding; the sizes pin the wire format down.
         assert_eq!(core::mem::size_of::<WireRequest>(), 72);
-        assert_eq!(core::mem::size_of::<PlanStep>(), 96);
+        assert_eq!(core::mem::size_of::<PlanStep>(), 112);
         assert_eq!(core::mem::size_of::<ReplyHeader>(), 80 + REPLY_TEXT_LEN);
     }
 

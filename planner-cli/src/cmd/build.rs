@@ -1,14 +1,16 @@
 //! `planner build`, `planner export` and `planner plan`: the offline half of the CLI.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
+use cli_contract::doc::{graph_hash, Configuration};
+use cli_contract::outln;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use planner_core::graph_file::{
     write_graph_with_progress, Graph, GraphData, WriteOptions, DEFAULT_LABEL_BUDGET,
 };
 use planner_core::mesh::Polyhedron;
 use planner_core::pipeline::{build, EdgeMethod, Progress};
-use planner_core::search::{PlanError, Searcher};
+use planner_core::search::Searcher;
 use planner_core::Gripper;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -150,76 +152,78 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
                          "write": write_seconds },
             "out": args.out.display().to_string(),
         });
-        println!("{out}");
+        cli_contract::out::json(out);
         return Ok(());
     }
     if s.configurations == 0 {
-        println!(
+        outln!(
             "No immobilizing configuration: no three faces of {osrc} can hold it on any base face \
              with this gripper (for a cube, side faces are vertical). Writing an empty graph."
         );
     }
     let ms = |x: f64| format!("{:>9.1} ms", x * 1e3);
-    println!(
+    outln!(
         "object   {osrc}: {} faces, size {:.3}",
         poly.faces().len(),
         poly.size()
     );
-    println!(
+    outln!(
         "gripper  {gsrc}: {}x{} pins, pitch {}",
-        grip.grid[0], grip.grid[1], grip.pitch
+        grip.grid[0],
+        grip.grid[1],
+        grip.pitch
     );
-    println!("stage                        count      time");
-    println!("base faces              {:>10}", s.base_faces);
-    println!("face triples            {:>10}", s.face_triples);
-    println!(
+    outln!("stage                        count      time");
+    outln!("base faces              {:>10}", s.base_faces);
+    outln!("face triples            {:>10}", s.face_triples);
+    outln!(
         "prototypes (positions)  {:>10} {}",
         s.layers,
         ms(s.prototype_seconds)
     );
-    println!(
+    outln!(
         "prototypes (+extension) {:>10}   (configurations before shifts)",
         s.prototypes
     );
-    println!(
+    outln!(
         "below the plate         {:>10}   (configurations dropped: a tip centre below pin_radius)",
         s.below_plate
     );
-    println!(
+    outln!(
         "critical jaw δ*         {:>10} {}",
         s.prototypes,
         ms(s.ics_seconds)
     );
-    println!(
+    outln!(
         "configurations (shifts) {:>10} {}",
         s.configurations,
         ms(s.shift_seconds)
     );
-    println!(
+    outln!(
         "edges ({:<9})       {:>10} {}",
         method.name(),
         built.edges.len(),
         ms(built.edge_seconds)
     );
-    println!(
+    outln!(
         "components              {:>10}   strongly connected; largest {} configurations; {} weakly connected",
         summary.num_sccs, summary.largest_scc, summary.num_wccs
     );
     match &summary.labels_skipped {
-        None => println!(
+        None => outln!(
             "distance labels         {:>10} {}   {:.1} entries a configuration, {} bytes",
             summary.label_entries,
             ms(summary.label_millis as f64 / 1e3),
             summary.label_entries as f64 / (s.configurations.max(1) as f64),
             summary.label_bytes
         ),
-        Some(why) => println!(
+        Some(why) => outln!(
             "distance labels         {:>10} {}   none: {why}; plans will be searched",
             0,
             ms(summary.label_millis as f64 / 1e3)
         ),
     }
-    println!(
+    outln!(
         "graph file              {:>10} {}   {} bytes -> {}",
         "",
         ms(write_seconds),
@@ -244,7 +248,7 @@ pub struct ExportArgs {
 pub fn run_export(args: &ExportArgs) -> Result<()> {
     let graph = Graph::open(&args.graph)?;
     planner_core::export::export(&graph, &args.out)?;
-    println!(
+    outln!(
         "wrote {} configurations and {} edges to {}",
         graph.num_configs(),
         graph.num_edges(),
@@ -273,68 +277,50 @@ pub struct PlanArgs {
     pub json: bool,
 }
 
-/// `planner plan`: exit status 0 with the plan, 1 when there is none (with the reason).
+/// `planner plan`: exit status 0 with the plan; 1 when there is none, 2 for an unknown
+/// id (the reason in the error, and as `status` in the JSON error document).
 pub fn run_plan(args: &PlanArgs) -> Result<()> {
     let graph = Graph::open(&args.graph)?;
     let mut searcher = Searcher::new(&graph);
     let start = Instant::now();
-    let result = searcher.plan(args.from, args.to, args.max_steps);
+    let plan = searcher
+        .plan(args.from, args.to, args.max_steps)
+        .map_err(|e| {
+            anyhow::Error::new(e).context(format!("no plan from {} to {}", args.from, args.to))
+        })?;
     let micros = start.elapsed().as_secs_f64() * 1e6;
-    match result {
-        Ok(plan) => {
-            let jaw_max = graph.meta().gripper.jaw_max;
-            let steps: Vec<serde_json::Value> = plan
-                .path
-                .iter()
-                .filter_map(|&id| graph.config(id).map(|c| (id, c)))
-                .map(|(id, c)| {
-                    json!({
-                        "id": id, "base_face": c.base_face, "faces": c.faces, "pins": c.pins,
-                        "jaw": c.jaw, "jaw_usable": c.jaw_usable(jaw_max), "jaw_critical": c.jaw_critical,
-                        "x": c.x, "y": c.y, "theta": c.theta,
-                    })
-                })
-                .collect();
-            if args.json {
-                println!(
-                    "{}",
-                    json!({ "steps": plan.steps(), "path": plan.path, "configurations": steps, "micros": micros })
-                );
-            } else {
-                print_plan_text(&graph, &plan.path);
-            }
-            Ok(())
-        }
-        Err(e) => {
-            if args.json {
-                println!(
-                    "{}",
-                    json!({ "steps": null, "path": null, "error": e.to_string(), "reason": reason(&e) })
-                );
-                std::process::exit(1);
-            }
-            bail!("no plan from {} to {}: {e}", args.from, args.to)
-        }
+    if args.json {
+        let jaw_max = graph.meta().gripper.jaw_max;
+        let configurations: Vec<Configuration> = plan
+            .path
+            .iter()
+            .filter_map(|&id| {
+                graph
+                    .config(id)
+                    .map(|c| Configuration::of_record(id, c, jaw_max))
+            })
+            .collect();
+        cli_contract::out::json(json!({
+            "status": "ok",
+            "from": args.from,
+            "to": args.to,
+            "steps": plan.steps(),
+            "path": plan.path,
+            "graph_hash": graph_hash(graph.graph_hash()),
+            "configurations": configurations,
+            "micros": micros,
+        }));
+    } else {
+        print_plan_text(&graph, &plan.path);
     }
-}
-
-/// A short machine-readable reason for a failed plan.
-pub fn reason(e: &PlanError) -> &'static str {
-    use planner_core::search::Unreachable;
-    match e {
-        PlanError::UnknownConfig { .. } => "unknown_config",
-        PlanError::Unreachable(Unreachable::OtherBaseFace) => "other_base_face",
-        PlanError::Unreachable(Unreachable::OtherComponent) => "other_component",
-        PlanError::Unreachable(Unreachable::NotReachable) => "not_reachable",
-        PlanError::StepLimit { .. } => "step_limit",
-    }
+    Ok(())
 }
 
 /// Print a plan as a table: each step's pins, extensions, δ0, δ'(b) and pose.
 pub fn print_plan_text(graph: &Graph, path: &[u32]) {
     let jaw_max = graph.meta().gripper.jaw_max;
-    println!("plan: {} steps", path.len().saturating_sub(1));
-    println!(" step     id  base  pins (face:q,r,k)                       δ0       δ'        x        y     θ(deg)");
+    outln!("plan: {} steps", path.len().saturating_sub(1));
+    outln!(" step     id  base  pins (face:q,r,k)                       δ0       δ'        x        y     θ(deg)");
     for (step, &id) in path.iter().enumerate() {
         let Some(c) = graph.config(id) else { continue };
         let pins: Vec<String> = (0..3)
@@ -345,7 +331,7 @@ pub fn print_plan_text(graph: &Graph, path: &[u32]) {
                 )
             })
             .collect();
-        println!(
+        outln!(
             "{step:>5} {id:>6} {:>5}  {:<38} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.3}",
             c.base_face,
             pins.join(" "),
@@ -353,7 +339,7 @@ pub fn print_plan_text(graph: &Graph, path: &[u32]) {
             c.jaw_usable(jaw_max),
             c.x,
             c.y,
-            c.theta.to_degrees()
+            planner_core::pose::wrap_angle(c.theta).to_degrees()
         );
     }
 }

@@ -19,6 +19,7 @@
 //! guards stop them in `Drop`); Ctrl-C or SIGTERM stops the simulator, which ends a run in
 //! progress as a lost controller.
 
+use cli_contract::outln;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -106,10 +107,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let start = Instant::now();
     let reused = args.reuse_graph && bundled_graph_is(&graph_path);
     if reused {
-        println!("[1/5] reusing {}", graph_path.display());
+        outln!("[1/5] reusing {}", graph_path.display());
         times.push(("graph (reused)".into(), start.elapsed(), String::new()));
     } else {
-        println!("[1/5] building the graph for the bundled tetrahedron on the 5×5 gripper");
+        outln!("[1/5] building the graph for the bundled tetrahedron on the 5×5 gripper");
         let poly = Polyhedron::bundled();
         let gripper = Gripper::bundled();
         let bars = Bars::new();
@@ -167,7 +168,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     }
     let graph =
         Graph::open(&graph_path).with_context(|| format!("opening {}", graph_path.display()))?;
-    println!(
+    outln!(
         "      {} configurations, {} edges -> {}",
         graph.num_configs(),
         graph.num_edges(),
@@ -176,7 +177,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     check("the graph build")?;
 
     // 2. The server.
-    println!("[2/5] starting the planner server on service `{service}`");
+    outln!("[2/5] starting the planner server on service `{service}`");
     let start = Instant::now();
     let server = services::planner(graph_path.clone(), service.clone())?;
     let mut client = PlannerClient::connect(&service, Duration::from_secs(5))
@@ -200,7 +201,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     } else {
         ""
     };
-    println!(
+    outln!(
         "[3/5] planning {from} → {to}: {steps} steps{cap}, the farthest from the first \
          configuration of the largest strongly connected component"
     );
@@ -228,7 +229,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     check("planning")?;
 
     // 4. The pictures.
-    println!("[4/5] drawing");
+    outln!("[4/5] drawing");
     let start = Instant::now();
     let pictures = draw(&graph, &path, dir)?;
     times.push((
@@ -240,9 +241,9 @@ pub fn run(args: &DemoArgs) -> Result<()> {
 
     // 5. Execution on the simulated controller.
     if args.no_execute {
-        println!("[5/5] execution skipped (--no-execute)");
+        outln!("[5/5] execution skipped (--no-execute)");
     } else {
-        println!("[5/5] executing the plan through the bridge on the simulated controller");
+        outln!("[5/5] executing the plan through the bridge on the simulated controller");
         let start = Instant::now();
         let controller = format!("{service}/controller");
         let sim = services::simulator(
@@ -275,7 +276,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             &opts,
             &mut |p| {
                 if let RunProgress::Event(e) = p {
-                    println!("{}", event_line(e, total));
+                    outln!("{}", event_line(e, total));
                 }
             },
         )
@@ -292,7 +293,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             );
         }
         if let Some(err) = outcome.report.final_pose_error {
-            println!(
+            outln!(
                 "success: the object is at configuration {to}'s pose (error {err:.2e}, \
                  tolerance {:.2e})",
                 outcome.report.pose_tolerance
@@ -306,16 +307,16 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     }
     server.stop()?;
 
-    println!();
-    println!("{:<30} {:>10}  notes", "stage", "time");
+    outln!();
+    outln!("{:<30} {:>10}  notes", "stage", "time");
     for (stage, t, note) in &times {
-        println!("{stage:<30} {:>10}  {note}", duration(*t));
+        outln!("{stage:<30} {:>10}  {note}", duration(*t));
     }
-    println!("{:<30} {:>10}", "total", duration(total.elapsed()));
-    println!();
-    println!("pictures (SVG; e.g. `rsvg-convert FILE.svg -o FILE.png` for PNG):");
+    outln!("{:<30} {:>10}", "total", duration(total.elapsed()));
+    outln!();
+    outln!("pictures (SVG; e.g. `rsvg-convert FILE.svg -o FILE.png` for PNG):");
     for (what, p) in &pictures {
-        println!("  {what:<28} {}", p.display());
+        outln!("  {what:<28} {}", p.display());
     }
     Ok(())
 }

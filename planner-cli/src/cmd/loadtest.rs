@@ -1,6 +1,7 @@
 //! `planner loadtest --clients N --queries M [--pairs reachable|uniform] [--service NAME]
 //! [--json]`: load a running server and compare with the raw IPC baseline.
 
+use cli_contract::exit::{Exit, Failure};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -83,12 +84,18 @@ pub fn run(args: LoadtestArgs) -> anyhow::Result<()> {
     };
     let report = loadtest::run(&cfg)?;
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        cli_contract::out::json_of(&report);
     } else {
-        print!("{}", report.to_text());
+        cli_contract::out::line(format_args!("{}", report.to_text().trim_end()));
     }
     if report.errors > 0 || report.lost > 0 {
-        anyhow::bail!("{} errors and {} lost replies", report.errors, report.lost);
+        // Lost replies are the service failing, not the question.
+        return Err(Failure::new(
+            Exit::Unreachable,
+            "connection_lost",
+            format!("{} errors and {} lost replies", report.errors, report.lost),
+        )
+        .into());
     }
     Ok(())
 }

@@ -6,15 +6,16 @@
 //! planner query --info | --reload | --describe ID ...
 //! ```
 
+use cli_contract::outln;
 use std::str::FromStr;
 use std::time::Duration;
 
 use anyhow::{bail, Context};
 use clap::Args;
+use cli_contract::doc::{graph_hash, Configuration};
 use schemas::ipc::{Goal, PlanStep, Pose};
-use serde::Serialize;
 
-use planner_server::client::{ClientError, PlannerClient, ServerInfo};
+use planner_server::client::{PlannerClient, ServerInfo};
 use planner_server::transport::DEFAULT_SERVICE;
 
 /// A pose on the command line: `BASE,X,Y,THETA`.
@@ -85,41 +86,12 @@ pub struct QueryArgs {
     pub json: bool,
 }
 
-#[derive(Serialize)]
-struct StepJson {
-    id: u32,
-    base_face: u32,
-    faces: [u32; 3],
-    pins: [[u32; 3]; 3],
-    jaw: f64,
-    jaw_usable: f64,
-    x: f64,
-    y: f64,
-    theta: f64,
-}
-
-impl From<&PlanStep> for StepJson {
-    fn from(s: &PlanStep) -> Self {
-        StepJson {
-            id: s.id,
-            base_face: s.base_face,
-            faces: s.faces,
-            pins: s.pins,
-            jaw: s.jaw,
-            jaw_usable: s.jaw_usable,
-            x: s.x,
-            y: s.y,
-            theta: s.theta,
-        }
-    }
-}
-
 fn info_json(i: &ServerInfo) -> serde_json::Value {
     serde_json::json!({
         "status": "ok",
-        "graph_hash": format!("{:016x}", i.graph_hash),
-        "num_configs": i.num_configs,
-        "num_edges": i.num_edges,
+        "graph_hash": graph_hash(i.graph_hash),
+        "configurations": i.num_configs,
+        "edges": i.num_edges,
         "server_version": format!("{}.{}.{}", i.server_version.0, i.server_version.1, i.server_version.2),
         "protocol_version": i.protocol_version,
         "graph_path": i.graph_path.as_ref().map(|p| p.display().to_string()),
@@ -150,7 +122,7 @@ fn step_line(s: &PlanStep) -> String {
         .map(|(p, f)| format!("f{f}@({},{})k{}", p[0], p[1], p[2]))
         .collect();
     format!(
-        "{:>8}  base {:>2}  pins {}  jaw {:.4} (usable {:.4})  pose x {:.4} y {:.4} theta {:.6}",
+        "{:>8}  base {:>2}  pins {}  jaw {:.4} mm (usable {:.4})  pose x {:.4} y {:.4} mm, theta {:.6} rad",
         s.id,
         s.base_face,
         pins.join(" "),
@@ -158,57 +130,41 @@ fn step_line(s: &PlanStep) -> String {
         s.jaw_usable,
         s.x,
         s.y,
-        s.theta
+        planner_core::pose::wrap_angle(s.theta)
     )
-}
-
-/// Prints an error reply in the requested format and turns it into the command's error.
-fn fail(json: bool, e: ClientError) -> anyhow::Error {
-    if json {
-        let status = match &e {
-            ClientError::Rejected(r) => r.status.name(),
-            ClientError::Timeout { .. } => "timeout",
-            ClientError::NoServer { .. } => "no_server",
-            _ => "error",
-        };
-        println!(
-            "{}",
-            serde_json::json!({"status": status, "error": e.to_string()})
-        );
-    }
-    anyhow::Error::new(e)
 }
 
 /// Runs `planner query`.
 pub fn run(args: QueryArgs) -> anyhow::Result<()> {
     planner_server::transport::quiet_ipc_logs();
     let timeout = Duration::from_millis(args.timeout_ms);
-    let mut client =
-        PlannerClient::connect(&args.service, timeout).map_err(|e| fail(args.json, e))?;
+    let mut client = PlannerClient::connect(&args.service, timeout)?;
 
     if args.info || args.reload {
         let info = if args.info {
             client.info()
         } else {
             client.reload()
-        }
-        .map_err(|e| fail(args.json, e))?;
+        }?;
         if args.json {
-            println!("{}", info_json(&info));
+            cli_contract::out::json(info_json(&info));
         } else {
             if args.reload {
-                println!("reloaded");
+                outln!("reloaded");
             }
-            println!("{}", info_text(&info));
+            outln!("{}", info_text(&info));
         }
         return Ok(());
     }
     if let Some(id) = args.describe {
-        let step = client.describe(id).map_err(|e| fail(args.json, e))?;
+        let step = client.describe(id)?;
         if args.json {
-            println!("{}", serde_json::to_string(&StepJson::from(&step))?);
+            cli_contract::out::json(serde_json::json!({
+                "status": "ok",
+                "configuration": Configuration::of_step(&step),
+            }));
         } else {
-            println!("{}", step_line(&step));
+            outln!("{}", step_line(&step));
         }
         return Ok(());
     }
@@ -219,32 +175,28 @@ pub fn run(args: QueryArgs) -> anyhow::Result<()> {
         (None, Some(PoseArg(pose))) => Goal::Pose(pose),
         _ => bail!("give the goal as --to ID or as --goal-pose BASE,X,Y,THETA"),
     };
-    let plan = client
-        .plan(start, goal, args.max_steps)
-        .map_err(|e| fail(args.json, e))?;
+    let plan = client.plan(start, goal, args.max_steps)?;
     if args.json {
-        let configs: Vec<StepJson> = plan.configs.iter().map(StepJson::from).collect();
-        println!(
-            "{}",
-            serde_json::json!({
-                "status": "ok",
-                "from": start,
-                "to": plan.configs.last().map(|s| s.id),
-                "steps": plan.num_steps(),
-                "path": plan.path(),
-                "graph_hash": format!("{:016x}", plan.graph_hash),
-                "configurations": configs,
-            })
-        );
+        let configurations: Vec<Configuration> =
+            plan.configs.iter().map(Configuration::of_step).collect();
+        cli_contract::out::json(serde_json::json!({
+            "status": "ok",
+            "from": start,
+            "to": plan.configs.last().map(|s| s.id),
+            "steps": plan.num_steps(),
+            "path": plan.path(),
+            "graph_hash": graph_hash(plan.graph_hash),
+            "configurations": configurations,
+        }));
     } else {
-        println!(
+        outln!(
             "plan {} -> {}: {} steps",
             start,
             plan.configs.last().map_or(start, |s| s.id),
             plan.num_steps()
         );
         for s in &plan.configs {
-            println!("{}", step_line(s));
+            outln!("{}", step_line(s));
         }
     }
     Ok(())

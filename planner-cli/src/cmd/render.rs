@@ -1,6 +1,7 @@
 //! `planner render`: pictures of a graph file's configurations, ICS regions, plans and the
 //! graph itself, written as SVG (see the `planner-render` crate for what each picture shows).
 
+use cli_contract::outln;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
@@ -127,7 +128,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         }
     };
     write_svg(out, &svg)?;
-    println!("wrote {}", out.display());
+    outln!("wrote {}", out.display());
     Ok(())
 }
 
