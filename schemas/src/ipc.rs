@@ -746,7 +746,7 @@ mod tests {
 
     #[test]
     fn bad_version_is_refused_before_anything_else() {
-        for v in [0u32, 2, PROTOCOL_VERSION + 1, u32::MAX] {
+        for v in [0u32, 1, PROTOCOL_VERSION + 1, u32::MAX] {
             let mut w = WireRequest::encode(&Request::Info, 1);
             w.version = v;
             w.kind = 999; // would be UnknownKind under the right version
