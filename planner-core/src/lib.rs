@@ -9,6 +9,7 @@
 //!   sinusoid (§2.1–§2.3).
 //! * [`grasp`]: enumeration of immobilizing configurations, prototypes and shifts (§3.1).
 //! * [`ics`]: the critical jaw separation δ* and the range of orientations (§2.4–§2.5).
+//! * [`region`]: the maximum ICS region of a stored configuration as slices T(δ', θ).
 //! * [`dominance`]: the transition graph's edges by 3D dominance, and the brute-force
 //!   reference (§3.2).
 //! * [`graph_file`]: the memory-mapped graph file.
@@ -32,6 +33,7 @@ pub mod mesh;
 pub mod pipeline;
 pub mod pose;
 pub mod progress;
+pub mod region;
 pub mod search;
 
 pub use gripper::Gripper;
