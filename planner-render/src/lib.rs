@@ -22,11 +22,10 @@
 use std::fmt::Write as _;
 
 use nalgebra::{Matrix3, Point3, Vector2, Vector3};
-use planner_core::contact::{line_intersection, pin_lines, BaseFrame, FaceTriple, PinLine};
 use planner_core::graph_file::{Graph, GraphMeta};
-use planner_core::grasp::Layer;
-use planner_core::ics::range_half_width;
 use planner_core::mesh::{MeshError, Polyhedron};
+use planner_core::region;
+pub use planner_core::region::IcsRegion;
 use planner_core::Gripper;
 use schemas::ConfigRecord;
 
@@ -848,98 +847,19 @@ pub fn config_svg(scene: &Scene, id: u32, c: &ConfigRecord) -> Result<String, Re
 // An ICS region
 // ---------------------------------------------------------------------------------------
 
-/// The maximum ICS region of a configuration at its usable jaw bound δ', sampled as
-/// slices: the free placements T(δ', θ) at orientations across the range.
-#[derive(Clone, Debug)]
-pub struct IcsRegion {
-    /// The immobilized pose (x0, y0, θ0).
-    pub immobilized: (f64, f64, f64),
-    /// δ0.
-    pub jaw: f64,
-    /// δ' = min(δ*, jaw_max), the jaw the slices are taken at.
-    pub jaw_usable: f64,
-    /// δ*.
-    pub jaw_critical: f64,
-    /// The contact sinusoid's amplitude A: δ(θ) = δ0 + A (1 - cos(θ - θ0)).
-    pub amplitude: f64,
-    /// Half-width of the range of orientations at δ' (π: every orientation).
-    pub half_width: f64,
-    /// Each slice: θ and the triangle's vertices (x, y), vertex i opposite pin i's line.
-    pub slices: Vec<(f64, [Vector2<f64>; 3])>,
-}
-
-/// The three contact lines of `c`, its contact sinusoid's amplitude, and its layer.
-fn contact_lines(
-    scene: &Scene,
-    id: u32,
-    c: &ConfigRecord,
-) -> Result<([PinLine; 3], f64, Layer), RenderError> {
-    scene.check(id, c)?;
-    let base = c.base_face as usize;
-    let frame = BaseFrame::new(&scene.poly, base);
-    let faces = c.faces.map(|f| f as usize);
-    let g = &scene.gripper;
-    let pins: [Vector2<f64>; 3] = std::array::from_fn(|i| {
-        let (x, y) = g.pin_xy(i64::from(c.pins[i][0]), i64::from(c.pins[i][1]));
-        Vector2::new(x, y)
-    });
-    let k = c.pins.map(|p| f64::from(p[2]));
-    let lines = pin_lines(&frame, &faces, &pins, &k, g);
-    let triple = FaceTriple::new(&frame, faces).ok_or_else(|| RenderError::Config {
-        id,
-        reason: "its three faces cannot hold the object on its base face".to_string(),
-    })?;
-    let (amplitude, _) = triple.sinusoid(&frame, &pins);
-    let first = c.pins[0];
-    let offsets = c
-        .pins
-        .map(|p| [p[0] as i32 - first[0] as i32, p[1] as i32 - first[1] as i32]);
-    let layer = Layer {
-        base_face: base,
-        triple,
-        offsets,
-        theta: c.theta,
-        amplitude,
-    };
-    Ok((lines, amplitude, layer))
-}
-
-/// The vertices of T(δ, θ): vertex i is where the lines of the other two pins meet.
-fn triangle(lines: &[PinLine; 3], theta: f64, delta: f64) -> Option<[Vector2<f64>; 3]> {
-    let v0 = line_intersection(&lines[1], &lines[2], theta, delta)?;
-    let v1 = line_intersection(&lines[2], &lines[0], theta, delta)?;
-    let v2 = line_intersection(&lines[0], &lines[1], theta, delta)?;
-    Some([v0, v1, v2])
-}
-
 /// Samples the maximum ICS region of `c` with `slices` slices (at least 2), evenly spread
 /// over the closed range of orientations at δ' (its ends, where T is a single point,
-/// included).
+/// included); see [`planner_core::region::ics_region`].
 pub fn ics_region(
     scene: &Scene,
     id: u32,
     c: &ConfigRecord,
     slices: usize,
 ) -> Result<IcsRegion, RenderError> {
-    let (lines, amplitude, layer) = contact_lines(scene, id, c)?;
-    let jaw_usable = c.jaw_usable(scene.gripper.jaw_max);
-    let half_width = range_half_width(&layer, c.jaw, jaw_usable).unwrap_or(0.0);
-    let n = slices.max(2);
-    let mut out = Vec::with_capacity(n);
-    for j in 0..n {
-        let theta = c.theta - half_width + 2.0 * half_width * j as f64 / (n - 1) as f64;
-        if let Some(t) = triangle(&lines, theta, jaw_usable) {
-            out.push((theta, t));
-        }
-    }
-    Ok(IcsRegion {
-        immobilized: (c.x, c.y, c.theta),
-        jaw: c.jaw,
-        jaw_usable,
-        jaw_critical: c.jaw_critical,
-        amplitude,
-        half_width,
-        slices: out,
+    scene.check(id, c)?;
+    region::ics_region(&scene.poly, &scene.gripper, c, slices).map_err(|e| RenderError::Config {
+        id,
+        reason: e.to_string(),
     })
 }
 
@@ -1949,7 +1869,6 @@ pub fn graph_svg(s: &GraphSummary) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use planner_core::contact::rot2;
 
     fn scene() -> Scene {
         Scene::new(
@@ -2021,66 +1940,5 @@ mod tests {
         let mut c = en.configs[0];
         c.base_face = 4;
         assert!(ics_svg(&sc, 7, &c, 4).is_err());
-    }
-
-    /// T(δ, θ) is non-empty exactly when the third line's inequality holds where the other
-    /// two meet (§2.3): the range found by bisection on that test must agree with the
-    /// closed form used for the slices.
-    #[test]
-    fn range_agrees_with_bisection() {
-        let sc = scene();
-        let en = planner_core::grasp::enumerate(&sc.poly, &sc.gripper);
-        let mut checked = 0;
-        for c in en.configs.iter().step_by(997).take(12) {
-            let region = ics_region(&sc, 0, c, 5).expect("region");
-            let (lines, _, _) = contact_lines(&sc, 0, c).expect("lines");
-            let d = region.jaw_usable;
-            let nonempty = |theta: f64| {
-                let (s, co) = theta.sin_cos();
-                let Some(p) = line_intersection(&lines[0], &lines[1], theta, d) else {
-                    return false;
-                };
-                let u = rot2(&lines[2].horiz, co, s);
-                p.dot(&u) <= lines[2].rhs(&u, d) + 1e-9
-            };
-            assert!(nonempty(c.theta));
-            if region.half_width < std::f64::consts::PI - 1e-6 {
-                let (mut lo, mut hi) = (0.0, std::f64::consts::PI);
-                for _ in 0..60 {
-                    let mid = 0.5 * (lo + hi);
-                    if nonempty(c.theta + mid) {
-                        lo = mid;
-                    } else {
-                        hi = mid;
-                    }
-                }
-                assert!(
-                    (lo - region.half_width).abs() < 1e-6,
-                    "bisection {lo} vs closed form {}",
-                    region.half_width
-                );
-            }
-            // At δ0 and θ0 the three lines meet at the immobilized point.
-            let t = triangle(&lines, c.theta, c.jaw).expect("triangle");
-            for v in t {
-                assert!(
-                    (v.x - c.x).abs() < 1e-6 && (v.y - c.y).abs() < 1e-6,
-                    "{v:?} vs ({}, {})",
-                    c.x,
-                    c.y
-                );
-            }
-            // The immobilized point lies in every slice's triangle at θ0 (it is free at
-            // δ' >= δ0).
-            let mid = triangle(&lines, c.theta, d).expect("triangle");
-            let (s, co) = c.theta.sin_cos();
-            for l in &lines {
-                let u = rot2(&l.horiz, co, s);
-                assert!(Vector2::new(c.x, c.y).dot(&u) <= l.rhs(&u, d) + 1e-9);
-            }
-            assert!(mid.iter().all(|v| v.x.is_finite() && v.y.is_finite()));
-            checked += 1;
-        }
-        assert!(checked > 0);
     }
 }
