@@ -3,7 +3,7 @@
 //! and one fixed configuration matches its golden files in `tests/golden/`.
 //!
 //! Regenerate the golden files after an intended change of the pictures with
-//! `UPDATE_GOLDEN=1 cargo test --release -p planner-server --test render`, and look at
+//! `UPDATE_GOLDEN=1 cargo test --release -p planner-render --test render`, and look at
 //! them (e.g. `rsvg-convert tests/golden/config.svg -o /tmp/config.png`) before committing.
 
 use std::path::{Path, PathBuf};
@@ -203,7 +203,7 @@ fn an_ics_picture_has_the_slices_asked_for() {
     );
 }
 
-/// Builds the bundled graph into `dir` (about a second in release).
+/// Builds the bundled graph into `dir`.
 fn bundled_graph(dir: &Path) -> PathBuf {
     let built = build(
         &Polyhedron::bundled(),
