@@ -19,8 +19,9 @@
 //! [`brute_force_edges`] tests every pair with the same two key functions, so the two
 //! methods give bit-identical edge sets.
 
+use crate::contact::BaseFrame;
 use crate::contact::{pin_lines, rot2, PinLine};
-use crate::grasp::Enumeration;
+use crate::grasp::{Enumeration, Layer};
 use crate::ics::range_half_width;
 use crate::pose::wrap_angle as wrap;
 use crate::Gripper;
@@ -52,19 +53,28 @@ pub fn edge_sites(en: &Enumeration, gripper: &Gripper) -> Vec<EdgeSite> {
         .iter()
         .map(|c| {
             let layer = &en.layers[c.layer as usize];
-            let frame = &en.frames[layer.base_face];
-            let pins = record_pins(c, gripper);
-            let k = c.pins.map(|p| p[2] as f64);
-            EdgeSite {
-                base_face: c.base_face,
-                layer: c.layer,
-                t: Vector2::new(c.x, c.y),
-                cos_sin: (c.theta.cos(), c.theta.sin()),
-                lines: pin_lines(frame, &layer.triple.faces, &pins, &k, gripper),
-                usable: c.jaw_usable(gripper.jaw_max),
-            }
+            edge_site(c, layer, &en.frames[layer.base_face], gripper)
         })
         .collect()
+}
+
+/// The edge test's inputs for one configuration of `layer`.
+pub fn edge_site(
+    c: &ConfigRecord,
+    layer: &Layer,
+    frame: &BaseFrame,
+    gripper: &Gripper,
+) -> EdgeSite {
+    let pins = record_pins(c, gripper);
+    let k = c.pins.map(|p| p[2] as f64);
+    EdgeSite {
+        base_face: c.base_face,
+        layer: c.layer,
+        t: Vector2::new(c.x, c.y),
+        cos_sin: (c.theta.cos(), c.theta.sin()),
+        lines: pin_lines(frame, &layer.triple.faces, &pins, &k, gripper),
+        usable: c.jaw_usable(gripper.jaw_max),
+    }
 }
 
 /// The normals `u_i` of b's lines at a's orientation.

@@ -8,6 +8,7 @@
 //! * [`contact`]: the base frame of a resting face, contact lines and the contact
 //!   sinusoid (§2.1–§2.3).
 //! * [`grasp`]: enumeration of immobilizing configurations, prototypes and shifts (§3.1).
+//! * [`budget`]: what a build will cost, estimated before its costly part.
 //! * [`ics`]: the critical jaw separation δ* and the range of orientations (§2.4–§2.5).
 //! * [`region`]: the maximum ICS region of a stored configuration as slices T(δ', θ).
 //! * [`dominance`]: the transition graph's edges by 3D dominance, and the brute-force
@@ -21,6 +22,7 @@
 // Strict geometric tests are written `!(x > tau)` on purpose: a NaN must fail them.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod budget;
 pub mod contact;
 pub mod dominance;
 pub mod export;

@@ -1,9 +1,12 @@
 //! The offline pipeline: enumerate, compute δ*, build the edges, and hand the result to the
 //! graph file writer.
 
+use crate::budget::{estimate, human_bytes, Estimate};
 use crate::dominance::{brute_force_edges, dominance_edges, edge_sites};
 use crate::graph_file::{GraphMeta, ObjectMeta};
-use crate::grasp::{enumerate, EnumStats, Enumeration};
+use crate::grasp::{
+    check_limits, prototypes, EnumStats, Enumeration, Limits, Prototypes, TooLarge,
+};
 use crate::mesh::Polyhedron;
 use crate::Gripper;
 use std::time::Instant;
@@ -29,6 +32,47 @@ impl EdgeMethod {
 
 pub use crate::progress::{Progress, Quiet};
 
+/// What a build may take.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BuildLimits {
+    /// The enumeration's own limits.
+    pub enumeration: Limits,
+    /// Most bytes of peak memory (`None`: no limit).
+    pub max_bytes: Option<u64>,
+    /// Bytes the distance labels may take (counted into the estimate).
+    pub label_bytes: u64,
+}
+
+impl BuildLimits {
+    /// No limits, no labels counted.
+    pub const NONE: BuildLimits = BuildLimits {
+        enumeration: Limits::NONE,
+        max_bytes: None,
+        label_bytes: 0,
+    };
+}
+
+/// Why a build was refused before its costly part.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    /// The enumeration alone would take too long.
+    #[error(transparent)]
+    TooLarge(#[from] TooLarge),
+    /// The graph would not fit in the memory allowed.
+    #[error(
+        "the build would need {estimate} but may use {}: simplify the mesh, use a smaller \
+         gripper (grid or extension range), build without distance labels, or raise the \
+         limit (--max-memory)",
+        human_bytes(*max_bytes)
+    )]
+    OverMemory {
+        /// What the build would take.
+        estimate: Estimate,
+        /// The limit.
+        max_bytes: u64,
+    },
+}
+
 /// A built graph, ready to be written.
 pub struct Built {
     /// The configurations and their layers.
@@ -39,6 +83,8 @@ pub struct Built {
     pub meta: GraphMeta,
     /// Seconds spent on the edges.
     pub edge_seconds: f64,
+    /// What the build was expected to take, before it placed the configurations.
+    pub estimate: Estimate,
 }
 
 impl Built {
@@ -48,7 +94,8 @@ impl Built {
     }
 }
 
-/// Enumerate the configurations of `poly` on `gripper` and build the transition graph.
+/// Enumerate the configurations of `poly` on `gripper` and build the transition graph,
+/// without limits.
 pub fn build(
     poly: &Polyhedron,
     gripper: &Gripper,
@@ -56,7 +103,65 @@ pub fn build(
     method: EdgeMethod,
     progress: &dyn Progress,
 ) -> Built {
-    let enumeration = enumerate(poly, gripper);
+    let protos = prototypes(poly, gripper, progress);
+    let estimate = estimate(&protos, gripper, 0);
+    finish(poly, gripper, sources, method, protos, estimate, progress)
+}
+
+/// Enumerate the configurations of `poly` on `gripper` and build the transition graph,
+/// refusing before the costly part when it would pass `limits`.
+pub fn build_within(
+    poly: &Polyhedron,
+    gripper: &Gripper,
+    sources: (&str, &str),
+    method: EdgeMethod,
+    limits: &BuildLimits,
+    progress: &dyn Progress,
+) -> Result<Built, BuildError> {
+    check_limits(poly, &limits.enumeration)?;
+    let protos = prototypes(poly, gripper, progress);
+    let estimate = estimate(&protos, gripper, limits.label_bytes);
+    if let Some(max_bytes) = limits.max_bytes {
+        if estimate.bytes > max_bytes {
+            return Err(BuildError::OverMemory {
+                estimate,
+                max_bytes,
+            });
+        }
+    }
+    Ok(finish(
+        poly, gripper, sources, method, protos, estimate, progress,
+    ))
+}
+
+fn meta(
+    poly: &Polyhedron,
+    gripper: &Gripper,
+    sources: (&str, &str),
+    method: EdgeMethod,
+    layers: usize,
+) -> GraphMeta {
+    GraphMeta {
+        object: ObjectMeta::of(poly),
+        gripper: gripper.clone(),
+        object_source: sources.0.to_string(),
+        gripper_source: sources.1.to_string(),
+        method: method.name().to_string(),
+        layers: layers as u32,
+    }
+}
+
+/// Places the prototypes, finds the edges and describes the result.
+fn finish(
+    poly: &Polyhedron,
+    gripper: &Gripper,
+    sources: (&str, &str),
+    method: EdgeMethod,
+    protos: Prototypes,
+    estimate: Estimate,
+    progress: &dyn Progress,
+) -> Built {
+    let enumeration = protos.place(gripper, progress);
     let start = Instant::now();
     let sites = edge_sites(&enumeration, gripper);
     let edges = match method {
@@ -71,18 +176,12 @@ pub fn build(
     };
     progress.finish();
     let edge_seconds = start.elapsed().as_secs_f64();
-    let meta = GraphMeta {
-        object: ObjectMeta::of(poly),
-        gripper: gripper.clone(),
-        object_source: sources.0.to_string(),
-        gripper_source: sources.1.to_string(),
-        method: method.name().to_string(),
-        layers: enumeration.layers.len() as u32,
-    };
+    let meta = meta(poly, gripper, sources, method, enumeration.layers.len());
     Built {
         enumeration,
         edges,
         meta,
         edge_seconds,
+        estimate,
     }
 }

@@ -3,13 +3,16 @@
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use cli_contract::doc::{graph_hash, Configuration};
+use cli_contract::exit::{Exit, Failure};
 use cli_contract::outln;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use planner_core::budget::{available_memory, human_bytes};
 use planner_core::graph_file::{
     write_graph_with_progress, Graph, GraphData, WriteOptions, DEFAULT_LABEL_BUDGET,
 };
+use planner_core::grasp::Limits;
 use planner_core::mesh::Polyhedron;
-use planner_core::pipeline::{build, EdgeMethod, Progress};
+use planner_core::pipeline::{build_within, BuildLimits, EdgeMethod, Progress};
 use planner_core::search::Searcher;
 use planner_core::Gripper;
 use serde_json::json;
@@ -52,6 +55,40 @@ pub struct BuildArgs {
     /// 0 is the same as --no-labels.
     #[arg(long, value_name = "MIB", default_value_t = DEFAULT_LABEL_BUDGET >> 20)]
     pub label_budget_mib: u64,
+    /// Most memory the build may use, e.g. `4G`, `512M` (default: what the machine has
+    /// available, within any `ulimit -v`). A build estimated to need more is refused
+    /// before it starts, with the estimate.
+    #[arg(long, value_name = "SIZE", value_parser = parse_size)]
+    pub max_memory: Option<u64>,
+}
+
+/// A size on the command line: bytes, or a number with K, M, G or T (powers of 1024).
+fn parse_size(s: &str) -> std::result::Result<u64, String> {
+    let t = s.trim();
+    let (num, unit) = match t.find(|c: char| c.is_ascii_alphabetic()) {
+        Some(i) => t.split_at(i),
+        None => (t, ""),
+    };
+    let scale: u64 = match unit
+        .to_ascii_uppercase()
+        .trim_end_matches("IB")
+        .trim_end_matches('B')
+    {
+        "" => 1,
+        "K" => 1 << 10,
+        "M" => 1 << 20,
+        "G" => 1 << 30,
+        "T" => 1 << 40,
+        _ => return Err(format!("`{s}`: the unit must be K, M, G or T")),
+    };
+    let v: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a size (e.g. 4G, 512M)"))?;
+    if !(v.is_finite() && v > 0.0) {
+        return Err(format!("`{s}` must be a positive size"));
+    }
+    Ok((v * scale as f64).min(u64::MAX as f64) as u64)
 }
 
 /// Load the object and gripper named on the command line, or the bundled defaults.
@@ -119,7 +156,18 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
     let bars = Bars {
         bar: Mutex::new(None),
     };
-    let built = build(&poly, &grip, (&osrc, &gsrc), method, &bars);
+    let label_bytes = if args.no_labels {
+        0
+    } else {
+        args.label_budget_mib.saturating_mul(1 << 20)
+    };
+    let limits = BuildLimits {
+        enumeration: Limits::DEFAULT,
+        max_bytes: args.max_memory.or_else(available_memory),
+        label_bytes,
+    };
+    let built = build_within(&poly, &grip, (&osrc, &gsrc), method, &limits, &bars)
+        .map_err(|e| Failure::new(Exit::BadInput, "too_large", e))?;
     let start = Instant::now();
     let data = GraphData {
         meta: &built.meta,
@@ -127,11 +175,7 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
         edges: &built.edges,
     };
     let opts = WriteOptions {
-        label_budget_bytes: if args.no_labels {
-            0
-        } else {
-            args.label_budget_mib.saturating_mul(1 << 20)
-        },
+        label_budget_bytes: label_bytes,
         ..WriteOptions::default()
     };
     let summary = write_graph_with_progress(&args.out, &data, &opts, &bars)
@@ -150,16 +194,32 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
             "seconds": { "prototypes": s.prototype_seconds, "ics": s.ics_seconds, "shifts": s.shift_seconds,
                          "edges": built.edge_seconds, "labels": summary.label_millis as f64 / 1e3,
                          "write": write_seconds },
+            "estimate": built.estimate,
             "out": args.out.display().to_string(),
         });
         cli_contract::out::json(out);
         return Ok(());
     }
     if s.configurations == 0 {
-        outln!(
-            "No immobilizing configuration: no three faces of {osrc} can hold it on any base face \
-             with this gripper (for a cube, side faces are vertical). Writing an empty graph."
-        );
+        let why = if s.face_triples == 0 {
+            "no three faces that look up balance it on any base face (a cube or a prism has \
+             vertical sides)"
+                .to_string()
+        } else if s.layers == 0 {
+            format!(
+                "no three pin cells of the {}x{} grid reach three such faces (the object, {:.3} \
+                 across, against a pitch of {})",
+                grip.grid[0],
+                grip.grid[1],
+                poly.size(),
+                grip.pitch
+            )
+        } else {
+            "no extensions hold it within the jaw and extension ranges without a pin reaching \
+             into the bottom plate"
+                .to_string()
+        };
+        outln!("No immobilizing configuration of {osrc}: {why}. Writing an empty graph.");
     }
     let ms = |x: f64| format!("{:>9.1} ms", x * 1e3);
     outln!(
@@ -193,6 +253,13 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
         "critical jaw δ*         {:>10} {}",
         s.prototypes,
         ms(s.ics_seconds)
+    );
+    outln!(
+        "estimate                {:>10}   about {} edges, {} of memory (limit {})",
+        built.estimate.configurations,
+        built.estimate.edges,
+        human_bytes(built.estimate.bytes),
+        limits.max_bytes.map_or("none".to_string(), human_bytes)
     );
     outln!(
         "configurations (shifts) {:>10} {}",

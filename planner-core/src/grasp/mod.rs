@@ -16,11 +16,14 @@
 use crate::contact::{meeting_point, pin_in_base, pin_lines, BaseFrame, FaceTriple};
 use crate::ics::critical_jaw;
 use crate::mesh::Polyhedron;
+use crate::progress::{Progress, Quiet};
 use crate::Gripper;
 use nalgebra::{Vector2, Vector3};
 use rayon::prelude::*;
 use schemas::ConfigRecord;
 use std::sync::atomic::{AtomicUsize, Ordering};
+
+pub mod reach;
 
 /// A layer: one position prototype, all of whose configurations share θ.
 #[derive(Clone, Debug)]
@@ -162,77 +165,142 @@ pub fn layer_pins(layer: &Layer, gripper: &Gripper) -> [Vector2<f64>; 3] {
     })
 }
 
-/// Enumerate every immobilizing configuration of `poly` on `gripper`.
+/// Limits an enumeration keeps: past them it stops before the work, saying what the work
+/// would have been.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    /// Most candidate face triples (over all base faces) to test for force closure. They
+    /// grow with the fourth power of the number of faces.
+    pub max_face_triples: u128,
+}
+
+impl Limits {
+    /// No limit at all.
+    pub const NONE: Limits = Limits {
+        max_face_triples: u128::MAX,
+    };
+
+    /// The default: about a minute of force-closure tests on two cores.
+    pub const DEFAULT: Limits = Limits {
+        max_face_triples: 1_000_000_000,
+    };
+}
+
+/// Why an enumeration was refused before it started.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum TooLarge {
+    /// The mesh has so many faces that testing every face triple would take hours.
+    #[error(
+        "{faces} faces give {triples:.3e} candidate face triples to test (at most {limit:.0e}): \
+         simplify the mesh to at most about {suggested_faces} faces"
+    )]
+    FaceTriples {
+        /// Faces of the mesh.
+        faces: usize,
+        /// Candidate triples (faces that can carry a pin, over all base faces).
+        triples: f64,
+        /// The limit.
+        limit: f64,
+        /// About how many faces a mesh of this shape may have to stay within the limit.
+        suggested_faces: usize,
+    },
+}
+
+/// The prototypes of an object on a gripper: every immobilizing configuration up to its
+/// placement on the grid, with δ*. [`Prototypes::configurations`] counts the placements
+/// without making them, so a build can decide whether it can afford them.
+#[derive(Clone, Debug)]
+pub struct Prototypes {
+    /// Base frames, by face number.
+    pub frames: Vec<BaseFrame>,
+    /// Layers (position prototypes).
+    pub layers: Vec<Layer>,
+    /// Prototypes with extensions and δ*.
+    pub prototypes: Vec<Prototype>,
+    /// Counts and timings so far.
+    pub stats: EnumStats,
+}
+
+/// Enumerate every immobilizing configuration of `poly` on `gripper`, without limits and
+/// without progress reports.
 pub fn enumerate(poly: &Polyhedron, gripper: &Gripper) -> Enumeration {
+    prototypes(poly, gripper, &Quiet).place(gripper, &Quiet)
+}
+
+/// Refuses, within milliseconds, an object whose face triples alone pass `limits`.
+pub fn check_limits(poly: &Polyhedron, limits: &Limits) -> Result<(), TooLarge> {
+    let nf = poly.faces().len();
+    let candidates = reach::candidate_triples(&reach::pin_faces(poly));
+    if candidates <= limits.max_face_triples {
+        return Ok(());
+    }
+    // Candidates grow like F (F/2)^3 / 6 for a round object: solve for F.
+    let scale = candidates as f64 / (nf as f64).powi(4).max(1.0);
+    let suggested = (limits.max_face_triples as f64 / scale.max(1e-12)).powf(0.25);
+    Err(TooLarge::FaceTriples {
+        faces: nf,
+        triples: candidates as f64,
+        limit: limits.max_face_triples as f64,
+        suggested_faces: suggested.floor() as usize,
+    })
+}
+
+/// The prototypes of `poly` on `gripper` and their δ*; `progress` sees the stages "face
+/// triples", "prototypes" and "critical jaw δ*". Its work grows with the face triples
+/// ([`check_limits`] says whether to start).
+pub fn prototypes(poly: &Polyhedron, gripper: &Gripper, progress: &dyn Progress) -> Prototypes {
     let tau = poly.tolerance();
+    let nf = poly.faces().len();
     let mut stats = EnumStats {
-        base_faces: poly.faces().len(),
+        base_faces: nf,
         ..EnumStats::default()
     };
-    let frames: Vec<BaseFrame> = (0..poly.faces().len())
-        .map(|f| BaseFrame::new(poly, f))
-        .collect();
+    let pin_faces = reach::pin_faces(poly);
 
     let start = std::time::Instant::now();
-    let mut triples = Vec::new();
-    for frame in &frames {
-        let n = frame.faces.len();
-        for a in 0..n {
-            for b in a + 1..n {
-                for c in b + 1..n {
-                    if [a, b, c].contains(&frame.base_face) {
-                        continue;
-                    }
-                    if let Some(t) = FaceTriple::new(frame, [a, b, c]) {
-                        triples.push((frame.base_face, t));
-                    }
-                }
-            }
-        }
-    }
-    stats.face_triples = triples.len();
-
-    // Candidate layers: every pair of relative cells within reach of the object.
-    let offsets = relative_offsets(gripper);
-    let dropped = AtomicUsize::new(0);
-    let found: Vec<(Layer, Vec<ExtensionTriple>)> = triples
+    progress.start("face triples", nf as u64);
+    let frames: Vec<BaseFrame> = (0..nf)
+        .into_par_iter()
+        .map(|f| {
+            let frame = BaseFrame::new(poly, f);
+            progress.advance(1);
+            frame
+        })
+        .collect();
+    let triples: Vec<(usize, FaceTriple)> = pin_faces
         .par_iter()
-        .flat_map_iter(|(base, triple)| {
-            let frame = &frames[*base];
-            let reach = horizontal_diameter(poly, frame) + 2.0 * gripper.pin_radius + tau;
+        .enumerate()
+        .flat_map_iter(|(base, faces)| {
+            let frame = &frames[base];
             let mut out = Vec::new();
-            for &o2 in &offsets {
-                for &o3 in &offsets {
-                    if o2 == o3 || !fits(gripper, &[[0, 0], o2, o3], reach) {
-                        continue;
-                    }
-                    let mut layer = Layer {
-                        base_face: *base,
-                        triple: triple.clone(),
-                        offsets: [[0, 0], o2, o3],
-                        theta: 0.0,
-                        amplitude: 0.0,
-                    };
-                    let pins = layer_pins(&layer, gripper);
-                    let (a, theta) = triple.sinusoid(frame, &pins);
-                    if !(a > tau) {
-                        continue;
-                    }
-                    layer.theta = theta;
-                    layer.amplitude = a;
-                    let (protos, below) = extensions(frame, &layer, &pins, gripper, tau);
-                    let shifts = shift_count(&layer.offsets, gripper);
-                    if below > 0 {
-                        dropped.fetch_add(below * shifts, Ordering::Relaxed);
-                    }
-                    if !protos.is_empty() {
-                        out.push((layer, protos));
+            for (ia, &a) in faces.iter().enumerate() {
+                for (ib, &b) in faces.iter().enumerate().skip(ia + 1) {
+                    for &c in &faces[ib + 1..] {
+                        if let Some(t) = FaceTriple::new(frame, [a, b, c]) {
+                            out.push((base, t));
+                        }
                     }
                 }
             }
             out.into_iter()
         })
         .collect();
+    progress.finish();
+    stats.face_triples = triples.len();
+
+    // Layers: pin cells that the three faces' centre regions can be apart.
+    progress.start("prototypes", triples.len() as u64);
+    let dropped = AtomicUsize::new(0);
+    let found: Vec<(Layer, Vec<ExtensionTriple>)> = triples
+        .par_iter()
+        .flat_map_iter(|(base, triple)| {
+            let frame = &frames[*base];
+            let out = layers_of(poly, frame, triple, gripper, tau, &dropped);
+            progress.advance(1);
+            out.into_iter()
+        })
+        .collect();
+    progress.finish();
     stats.prototype_seconds = start.elapsed().as_secs_f64();
     stats.below_plate = dropped.into_inner();
 
@@ -251,95 +319,164 @@ pub fn enumerate(poly: &Polyhedron, gripper: &Gripper) -> Enumeration {
         }
         layers.push(layer);
     }
+    progress.start("critical jaw δ*", prototypes.len() as u64);
     prototypes.par_iter_mut().for_each(|p| {
         let layer = &layers[p.layer as usize];
         let frame = &frames[layer.base_face];
         let pins = layer_pins(layer, gripper);
         let k = p.k.map(f64::from);
         p.jaw_critical = critical_jaw(frame, layer, &pins, &k, gripper, p.jaw);
+        progress.advance(1);
     });
+    progress.finish();
     stats.ics_seconds = start.elapsed().as_secs_f64();
     stats.layers = layers.len();
     stats.prototypes = prototypes.len();
-
-    let start = std::time::Instant::now();
-    let mut configs = Vec::new();
-    for p in &prototypes {
-        let layer = &layers[p.layer as usize];
-        let frame = &frames[layer.base_face];
-        let (q_lo, q_hi, r_lo, r_hi) = shift_range(&layer.offsets, gripper);
-        for sq in q_lo..=q_hi {
-            for sr in r_lo..=r_hi {
-                let (dx, dy) = gripper.pin_xy(sq as i64, sr as i64);
-                let t = p.t + Vector2::new(dx, dy);
-                let (rot, trans) = frame.pose(t.x, t.y, layer.theta);
-                let pins = std::array::from_fn(|i| {
-                    let [q, r] = layer.offsets[i];
-                    [(q + sq) as u32, (r + sr) as u32, p.k[i]]
-                });
-                configs.push(ConfigRecord {
-                    base_face: layer.base_face as u32,
-                    faces: layer.triple.faces.map(|f| f as u32),
-                    pins,
-                    layer: p.layer,
-                    jaw: p.jaw,
-                    jaw_critical: p.jaw_critical,
-                    x: t.x,
-                    y: t.y,
-                    theta: layer.theta,
-                    rotation: [
-                        [rot[(0, 0)], rot[(0, 1)], rot[(0, 2)]],
-                        [rot[(1, 0)], rot[(1, 1)], rot[(1, 2)]],
-                        [rot[(2, 0)], rot[(2, 1)], rot[(2, 2)]],
-                    ],
-                    translation: [trans.x, trans.y, trans.z],
-                });
-            }
-        }
-    }
-    stats.shift_seconds = start.elapsed().as_secs_f64();
-    stats.configurations = configs.len();
-    Enumeration {
+    Prototypes {
         frames,
         layers,
         prototypes,
-        configs,
         stats,
     }
 }
 
-/// Offsets of a pin relative to the first one that fit on the grid, excluding (0, 0).
-fn relative_offsets(gripper: &Gripper) -> Vec<[i32; 2]> {
-    let (gq, gr) = (gripper.grid[0] as i32, gripper.grid[1] as i32);
-    let mut v = Vec::new();
-    for q in -(gq - 1)..gq {
-        for r in -(gr - 1)..gr {
-            if (q, r) != (0, 0) {
-                v.push([q, r]);
+/// The layers of one face triple on one base face, each with its canonical extension
+/// triples; counts into `dropped` the configurations (after shifts) that only the bottom
+/// plate rules out.
+fn layers_of(
+    poly: &Polyhedron,
+    frame: &BaseFrame,
+    triple: &FaceTriple,
+    gripper: &Gripper,
+    tau: f64,
+    dropped: &AtomicUsize,
+) -> Vec<(Layer, Vec<ExtensionTriple>)> {
+    let spacing = reach::spacings(frame, poly, &triple.faces, gripper);
+    let slack = 2.0 * tau;
+    let second = reach::cells_within(spacing[0][1].max + slack, gripper);
+    let third = reach::cells_within(spacing[0][2].max + slack, gripper);
+    let mut out = Vec::new();
+    for &o2 in &second {
+        if !spacing[0][1].admits(o2, gripper.pitch, slack) {
+            continue;
+        }
+        for &o3 in &third {
+            let rel = [o3[0] - o2[0], o3[1] - o2[1]];
+            if o2 == o3
+                || !spacing[0][2].admits(o3, gripper.pitch, slack)
+                || !spacing[1][2].admits(rel, gripper.pitch, slack)
+                || !fits_grid(gripper, &[[0, 0], o2, o3])
+            {
+                continue;
+            }
+            let mut layer = Layer {
+                base_face: frame.base_face,
+                triple: triple.clone(),
+                offsets: [[0, 0], o2, o3],
+                theta: 0.0,
+                amplitude: 0.0,
+            };
+            let pins = layer_pins(&layer, gripper);
+            let (a, theta) = triple.sinusoid(frame, &pins);
+            if !(a > tau) {
+                continue;
+            }
+            layer.theta = crate::pose::wrap_angle(theta);
+            layer.amplitude = a;
+            let (protos, below) = extensions(frame, &layer, &pins, gripper, tau);
+            if below > 0 {
+                let shifts = shift_count(&layer.offsets, gripper);
+                dropped.fetch_add(below * shifts, Ordering::Relaxed);
+            }
+            if !protos.is_empty() {
+                out.push((layer, protos));
             }
         }
     }
-    v
+    out
 }
 
-/// Whether three relative cells fit on the grid together and are close enough that all
-/// three pins can touch the object.
-fn fits(gripper: &Gripper, cells: &[[i32; 2]; 3], reach: f64) -> bool {
+impl Prototypes {
+    /// How many configurations the prototypes' placements on the grid make, exactly.
+    pub fn configurations(&self, gripper: &Gripper) -> u64 {
+        self.prototypes
+            .iter()
+            .map(|p| shift_count(&self.layers[p.layer as usize].offsets, gripper) as u64)
+            .sum()
+    }
+
+    /// The configuration of prototype `proto` placed with its first pin at cell
+    /// `(sq, sr)` (which must be in its [`shift_range`]).
+    pub fn record(&self, proto: usize, sq: i32, sr: i32, gripper: &Gripper) -> ConfigRecord {
+        let p = &self.prototypes[proto];
+        let layer = &self.layers[p.layer as usize];
+        let frame = &self.frames[layer.base_face];
+        let (dx, dy) = gripper.pin_xy(sq as i64, sr as i64);
+        let t = p.t + Vector2::new(dx, dy);
+        let (rot, trans) = frame.pose(t.x, t.y, layer.theta);
+        let pins = std::array::from_fn(|i| {
+            let [q, r] = layer.offsets[i];
+            [(q + sq) as u32, (r + sr) as u32, p.k[i]]
+        });
+        ConfigRecord {
+            base_face: layer.base_face as u32,
+            faces: layer.triple.faces.map(|f| f as u32),
+            pins,
+            layer: p.layer,
+            jaw: p.jaw,
+            jaw_critical: p.jaw_critical,
+            x: t.x,
+            y: t.y,
+            theta: layer.theta,
+            rotation: [
+                [rot[(0, 0)], rot[(0, 1)], rot[(0, 2)]],
+                [rot[(1, 0)], rot[(1, 1)], rot[(1, 2)]],
+                [rot[(2, 0)], rot[(2, 1)], rot[(2, 2)]],
+            ],
+            translation: [trans.x, trans.y, trans.z],
+        }
+    }
+
+    /// Every placement of every prototype on the grid: the configurations, in a
+    /// deterministic order (by base face, layer, prototype, shift); `progress` sees the
+    /// stage "configurations (shifts)".
+    pub fn place(self, gripper: &Gripper, progress: &dyn Progress) -> Enumeration {
+        let start = std::time::Instant::now();
+        let mut stats = self.stats.clone();
+        progress.start("configurations (shifts)", self.prototypes.len() as u64);
+        let capacity = usize::try_from(self.configurations(gripper)).unwrap_or(0);
+        let mut configs = Vec::with_capacity(capacity);
+        for (i, p) in self.prototypes.iter().enumerate() {
+            let layer = &self.layers[p.layer as usize];
+            let (q_lo, q_hi, r_lo, r_hi) = shift_range(&layer.offsets, gripper);
+            for sq in q_lo..=q_hi {
+                for sr in r_lo..=r_hi {
+                    configs.push(self.record(i, sq, sr, gripper));
+                }
+            }
+            progress.advance(1);
+        }
+        progress.finish();
+        stats.shift_seconds = start.elapsed().as_secs_f64();
+        stats.configurations = configs.len();
+        Enumeration {
+            frames: self.frames,
+            layers: self.layers,
+            prototypes: self.prototypes,
+            configs,
+            stats,
+        }
+    }
+}
+
+/// Whether three relative cells fit on the grid together.
+fn fits_grid(gripper: &Gripper, cells: &[[i32; 2]; 3]) -> bool {
     let span = |axis: usize| {
         let lo = cells.iter().map(|c| c[axis]).min().unwrap_or(0);
         let hi = cells.iter().map(|c| c[axis]).max().unwrap_or(0);
         hi - lo
     };
-    if span(0) >= gripper.grid[0] as i32 || span(1) >= gripper.grid[1] as i32 {
-        return false;
-    }
-    (0..3).all(|i| {
-        (i + 1..3).all(|j| {
-            let dq = (cells[i][0] - cells[j][0]) as f64;
-            let dr = (cells[i][1] - cells[j][1]) as f64;
-            dq.hypot(dr) * gripper.pitch <= reach
-        })
-    })
+    span(0) < gripper.grid[0] as i32 && span(1) < gripper.grid[1] as i32
 }
 
 /// The range of shifts `(q_lo, q_hi, r_lo, r_hi)` that keep all pins on the grid.
@@ -361,22 +498,6 @@ fn shift_count(offsets: &[[i32; 2]; 3], gripper: &Gripper) -> usize {
     n(q_lo, q_hi) * n(r_lo, r_hi)
 }
 
-/// Largest horizontal distance between two points of the object on this base face.
-fn horizontal_diameter(poly: &Polyhedron, frame: &BaseFrame) -> f64 {
-    let pts: Vec<Vector2<f64>> = poly
-        .vertices()
-        .iter()
-        .map(|p| (frame.rotation * (p - frame.origin)).xy())
-        .collect();
-    let mut d: f64 = 0.0;
-    for (i, a) in pts.iter().enumerate() {
-        for b in &pts[i + 1..] {
-            d = d.max((a - b).norm());
-        }
-    }
-    d
-}
-
 /// A canonical extension triple of a layer: `(k, δ0, t)` with the first pin at (0, 0).
 type ExtensionTriple = ([u32; 3], f64, Vector2<f64>);
 
@@ -393,6 +514,8 @@ fn extensions(
     tau: f64,
 ) -> (Vec<ExtensionTriple>, usize) {
     let max = gripper.max_extension as i64;
+    // Tips of one configuration differ by a bounded height: no wider search can succeed.
+    let spread = reach::extension_spread(frame, gripper);
     // Affine coefficients of every margin and of δ0 in (j2, j3), at k1 = 0.
     let eval = |k: [f64; 3], buf: &mut Vec<f64>| {
         let d = derive(frame, layer, pins, &k, gripper);
@@ -413,8 +536,8 @@ fn extensions(
     let mut below = 0;
     let mut buf = Vec::new();
     let h = gripper.height_step;
-    for j2 in -max..=max {
-        let (mut lo, mut hi) = (-max as f64, max as f64);
+    for j2 in -spread..=spread {
+        let (mut lo, mut hi) = (-spread as f64, spread as f64);
         for ((&v0, &a), &b) in m0.iter().zip(&c2).zip(&c3) {
             let rest = v0 + a * j2 as f64 - tau;
             if b > tiny {
@@ -426,8 +549,8 @@ fn extensions(
         if lo > hi + 2.0 {
             continue;
         }
-        let lo = (lo.ceil() as i64 - 1).max(-max);
-        let hi = (hi.floor() as i64 + 1).min(max);
+        let lo = (lo.ceil() as i64 - 1).max(-spread);
+        let hi = (hi.floor() as i64 + 1).min(spread);
         for j3 in lo..=hi {
             let jaw_rel = jaw0 + jaw2 * j2 as f64 + jaw3 * j3 as f64;
             // Smallest common offset c: strict clearance, δ0 >= jaw_min, k >= 0.
