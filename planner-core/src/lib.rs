@@ -11,6 +11,8 @@
 //! * [`ics`]: the critical jaw separation δ* and the range of orientations (§2.4–§2.5).
 //! * [`dominance`]: the transition graph's edges by 3D dominance, and the brute-force
 //!   reference (§3.2).
+//! * `graph` (crate-private): the graph algorithms behind the file's index (CSR,
+//!   SCCs and WCCs, condensation, interval labels and closure bitsets).
 //! * [`graph_file`]: the memory-mapped graph file.
 //! * [`labels`]: exact distance labels (a 2-hop cover) stored in the graph file.
 //! * [`search`]: shortest plans on a mapped graph.
@@ -23,6 +25,7 @@
 pub mod contact;
 pub mod dominance;
 pub mod export;
+mod graph;
 pub mod graph_file;
 pub mod grasp;
 pub mod gripper;

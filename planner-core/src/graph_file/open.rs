@@ -1,0 +1,375 @@
+//! The reader: [`Graph`] maps a graph file read-only, has [`super::validate`] check it
+//! completely, and then hands out typed views into the map (or into an aligned heap
+//! copy, for [`Graph::from_bytes`]) without copying or decoding the big sections.
+//!
+//! Invariant: every view a `Graph` hands out was checked at open (alignment, length,
+//! bounds), so no accessor and no search can read out of bounds or panic.
+
+use super::format::{Kind, SccInfo, WccInfo, NO_CLOSURE, SECTION_COUNT};
+use super::validate::validate;
+use super::{GraphFileError, GraphMeta};
+use crate::labels::LabelView;
+use bytemuck::Pod;
+use schemas::ConfigRecord;
+use std::fs::File;
+use std::io;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+/// Choices of the reader. The default checks everything; each field turns off one
+/// O(file size) pass for callers that already trust the file (e.g. one they just wrote).
+///
+/// Whatever the options, the identity and header checks (magic, byte order, version,
+/// header checksum, section table, sizes, padding), the metadata decode and hash check,
+/// and the structural bounds checks always run: they guarantee that no accessor or
+/// search indexes out of bounds, panics or loops, whatever the file holds. They are one
+/// sequential pass over both CSRs and O(n) over the component tables, and never copy or
+/// decode the big sections.
+#[derive(Clone, Debug)]
+pub struct OpenOptions {
+    /// Verify the xxh3 checksum of every section (default `true`).
+    ///
+    /// Checksums are what detect damage to data that has no structure to check: the
+    /// configurations' numbers, the metadata's strings and the closure bitsets. One pass
+    /// over the file at memory speed.
+    pub verify_checksums: bool,
+    /// Verify that the derived sections agree with the edges (default `true`): the
+    /// reverse lists are exactly the transpose of the forward lists, and every edge
+    /// stays inside one weakly connected component, never decreases the SCC id and
+    /// respects the interval labels.
+    ///
+    /// This is what keeps plans from a file that passes its checksums but was not
+    /// written by [`write_graph`](super::write_graph) (another writer, a bug) real paths with sound
+    /// unreachability answers. A file whose checksums pass is consistent by
+    /// construction, so with `verify_checksums` on this is a second line of defence;
+    /// with both off, damage to these sections could yield wrong (but never unsafe)
+    /// answers. One pass over the forward lists with a few random reads per edge.
+    pub verify_consistency: bool,
+}
+
+impl Default for OpenOptions {
+    fn default() -> Self {
+        OpenOptions {
+            verify_checksums: true,
+            verify_consistency: true,
+        }
+    }
+}
+
+/// Where a graph's bytes live.
+enum Backing {
+    Map(memmap2::Mmap),
+    /// For [`Graph::from_bytes`]: u64 words so that typed views are aligned.
+    Heap {
+        words: Vec<u64>,
+        len: usize,
+    },
+}
+
+impl Backing {
+    /// The file's bytes, exactly as long as the file.
+    fn bytes(&self) -> &[u8] {
+        match self {
+            Backing::Map(m) => m,
+            Backing::Heap { words, len } => &bytemuck::cast_slice(words)[..*len],
+        }
+    }
+}
+
+/// A validated, memory-mapped graph file.
+///
+/// All slices it hands out are views into the map: opening costs validation only, not
+/// loading. The file must not be modified while a `Graph` maps it; [`write_graph`](super::write_graph)
+/// replaces files by rename, which is safe.
+pub struct Graph {
+    path: PathBuf,
+    backing: Backing,
+    meta: GraphMeta,
+    graph_hash: u64,
+    n: usize,
+    m: usize,
+    num_sccs: usize,
+    num_wccs: usize,
+    largest_scc: usize,
+    sections: [Range<usize>; SECTION_COUNT],
+}
+
+impl std::fmt::Debug for Graph {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Graph")
+            .field("path", &self.path)
+            .field("n", &self.n)
+            .field("m", &self.m)
+            .field("num_sccs", &self.num_sccs)
+            .field("num_wccs", &self.num_wccs)
+            .field("graph_hash", &format_args!("{:#018x}", self.graph_hash))
+            .finish()
+    }
+}
+
+impl Graph {
+    /// Maps and fully validates the graph file at `path` (all of [`OpenOptions`] on).
+    pub fn open(path: &Path) -> Result<Graph, GraphFileError> {
+        Graph::open_with(path, &OpenOptions::default())
+    }
+
+    /// Maps and validates the graph file at `path` (see [`OpenOptions`] for what is
+    /// checked). Nothing is handed out before every check has passed.
+    pub fn open_with(path: &Path, opts: &OpenOptions) -> Result<Graph, GraphFileError> {
+        let io = |action: &'static str| {
+            move |source| GraphFileError::Io {
+                path: path.to_path_buf(),
+                action,
+                source,
+            }
+        };
+        let file = File::open(path).map_err(io("cannot open"))?;
+        let md = file.metadata().map_err(io("cannot stat"))?;
+        if !md.is_file() {
+            return Err(io("cannot open")(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                "not a regular file",
+            )));
+        }
+        // SAFETY: the map is read-only (we never write through it). What memmap2 cannot
+        // guarantee is that no one else modifies or truncates the file while it is
+        // mapped, which would change memory behind our shared references. Graph files are
+        // only ever replaced by rename (see `write_graph`), which leaves this inode
+        // untouched; modifying a graph file in place is outside the format's contract
+        // (docs/graph-format.md, "Writing, and why it is atomic").
+        let map = unsafe { memmap2::Mmap::map(&file) }.map_err(io("cannot map"))?;
+        // Queries read the labels and edges at random: with 4 KiB pages nearly every read
+        // also misses the TLB. Asked before the first read, the kernel brings pages not
+        // yet cached into 2 MiB folios and maps them whole (where the file system
+        // supports it; elsewhere, and for pages already cached small, this does nothing).
+        // About a fifth off a labelled plan's time on the default graph.
+        #[cfg(target_os = "linux")]
+        let _ = map.advise(memmap2::Advice::HugePage);
+        Graph::from_backing(path.to_path_buf(), Backing::Map(map), opts)
+    }
+
+    /// Validates a graph file held in memory (copied into an aligned buffer). The same
+    /// checks as [`Graph::open_with`]; errors name `label` as the file.
+    pub fn from_bytes(
+        bytes: &[u8],
+        label: &Path,
+        opts: &OpenOptions,
+    ) -> Result<Graph, GraphFileError> {
+        let mut words = vec![0u64; bytes.len().div_ceil(8)];
+        bytemuck::cast_slice_mut::<u64, u8>(&mut words)[..bytes.len()].copy_from_slice(bytes);
+        Graph::from_backing(
+            label.to_path_buf(),
+            Backing::Heap {
+                words,
+                len: bytes.len(),
+            },
+            opts,
+        )
+    }
+
+    fn from_backing(
+        path: PathBuf,
+        backing: Backing,
+        opts: &OpenOptions,
+    ) -> Result<Graph, GraphFileError> {
+        let v = validate(backing.bytes(), &path, opts)?;
+        Ok(Graph {
+            path,
+            backing,
+            meta: v.meta,
+            graph_hash: v.header.graph_hash,
+            n: v.header.n as usize,
+            m: v.header.m as usize,
+            num_sccs: v.header.num_sccs as usize,
+            num_wccs: v.header.num_wccs as usize,
+            largest_scc: v.largest_scc,
+            sections: v.sections,
+        })
+    }
+
+    /// A typed view of a section. Alignment and length were checked at open, so the
+    /// cast cannot fail.
+    fn view<T: Pod>(&self, kind: Kind) -> &[T] {
+        bytemuck::cast_slice(&self.backing.bytes()[self.sections[kind.index()].clone()])
+    }
+
+    /// The file this graph was opened from (or the label given to [`Graph::from_bytes`]).
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The metadata, decoded once at open.
+    pub fn meta(&self) -> &GraphMeta {
+        &self.meta
+    }
+
+    /// The graph hash recorded in the header; equal to `source_hash(self.meta())`
+    /// (checked at open).
+    pub fn graph_hash(&self) -> u64 {
+        self.graph_hash
+    }
+
+    /// Number of configurations (vertices).
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// True when the graph has no configurations.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// Number of configurations; the same as [`Graph::len`].
+    pub fn num_configs(&self) -> usize {
+        self.n
+    }
+
+    /// Number of edges.
+    pub fn num_edges(&self) -> usize {
+        self.m
+    }
+
+    /// All configurations, indexed by id, viewed in place.
+    pub fn configs(&self) -> &[ConfigRecord] {
+        self.view(Kind::Configs)
+    }
+
+    /// Configuration `id`, or `None` if there is no such id.
+    pub fn config(&self, id: u32) -> Option<&ConfigRecord> {
+        self.configs().get(id as usize)
+    }
+
+    /// The configurations reachable from `id` in one step, increasing; empty for an id
+    /// out of range.
+    pub fn successors(&self, id: u32) -> &[u32] {
+        csr_list(self.fwd_offsets(), self.fwd_targets(), id)
+    }
+
+    /// The configurations from which `id` is reachable in one step, increasing; empty
+    /// for an id out of range.
+    pub fn predecessors(&self, id: u32) -> &[u32] {
+        csr_list(self.rev_offsets(), self.rev_targets(), id)
+    }
+
+    /// Every edge `(from, to)`, in increasing order (the order they were written in).
+    pub fn edges(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
+        (0..self.n as u32).flat_map(move |u| self.successors(u).iter().map(move |&v| (u, v)))
+    }
+
+    /// The strongly connected component of `id`. SCC ids are a topological order of
+    /// the condensation: along every edge the SCC id never decreases.
+    pub fn scc(&self, id: u32) -> Option<u32> {
+        self.scc_ids().get(id as usize).copied()
+    }
+
+    /// The weakly connected component of `id`, numbered in order of smallest member.
+    pub fn wcc(&self, id: u32) -> Option<u32> {
+        self.wcc_ids().get(id as usize).copied()
+    }
+
+    /// Number of strongly connected components.
+    pub fn num_sccs(&self) -> usize {
+        self.num_sccs
+    }
+
+    /// Number of configurations in the largest strongly connected component.
+    pub fn largest_scc_len(&self) -> usize {
+        self.largest_scc
+    }
+
+    /// Number of weakly connected components.
+    pub fn num_wccs(&self) -> usize {
+        self.num_wccs
+    }
+
+    pub(crate) fn fwd_offsets(&self) -> &[u64] {
+        self.view(Kind::FwdOffsets)
+    }
+    pub(crate) fn fwd_targets(&self) -> &[u32] {
+        self.view(Kind::FwdTargets)
+    }
+    pub(crate) fn rev_offsets(&self) -> &[u64] {
+        self.view(Kind::RevOffsets)
+    }
+    pub(crate) fn rev_targets(&self) -> &[u32] {
+        self.view(Kind::RevTargets)
+    }
+    pub(crate) fn scc_ids(&self) -> &[u32] {
+        self.view(Kind::SccIds)
+    }
+    pub(crate) fn wcc_ids(&self) -> &[u32] {
+        self.view(Kind::WccIds)
+    }
+    pub(crate) fn scc_info(&self) -> &[SccInfo] {
+        self.view(Kind::SccInfo)
+    }
+    pub(crate) fn wcc_info(&self) -> &[WccInfo] {
+        self.view(Kind::WccInfo)
+    }
+    pub(crate) fn closure(&self) -> &[u64] {
+        self.view(Kind::Closure)
+    }
+
+    /// The distance labels, if the file has them.
+    pub(crate) fn labels(&self) -> Option<LabelView<'_>> {
+        LabelView::new(
+            self.n,
+            self.view(Kind::LabelOffsets),
+            self.view(Kind::LabelEntries),
+            self.view(Kind::LabelParents),
+        )
+    }
+
+    /// Whether the file has distance labels, which answer plans without a search.
+    pub fn has_labels(&self) -> bool {
+        !self.sections[Kind::LabelOffsets.index()].is_empty()
+    }
+
+    /// Number of distance-label entries (both directions; 0 without labels).
+    pub fn num_label_entries(&self) -> usize {
+        self.labels().map_or(0, |l| l.num_entries())
+    }
+
+    /// Whether SCC `a` can reach SCC `b`, by the index alone: `Some(answer)` when the
+    /// index decides (closure bitsets, or a refutation by topological order or interval
+    /// labels), `None` when only a search can tell (a component without bitsets).
+    pub(crate) fn scc_reaches(&self, a: u32, b: u32) -> Option<bool> {
+        if a == b {
+            return Some(true);
+        }
+        if a > b {
+            return Some(false);
+        }
+        let info = self.scc_info();
+        let (sa, sb) = (info[a as usize], info[b as usize]);
+        if sa.wcc != sb.wcc {
+            return Some(false);
+        }
+        let w = self.wcc_info()[sa.wcc as usize];
+        if w.closure_offset != NO_CLOSURE {
+            let word = w.closure_offset
+                + u64::from(sa.local) * w.words_per_row()
+                + u64::from(sb.local / 64);
+            return Some(self.closure()[word as usize] >> (sb.local % 64) & 1 == 1);
+        }
+        if !(sa.low <= sb.low && sb.post <= sa.post) {
+            return Some(false);
+        }
+        None
+    }
+
+    /// Whether the component has closure bitsets (tests compare both paths).
+    #[cfg(test)]
+    pub(crate) fn has_closure(&self, wcc: u32) -> bool {
+        self.wcc_info()[wcc as usize].closure_offset != NO_CLOSURE
+    }
+}
+
+/// List `id` of a CSR, empty for an id out of range.
+fn csr_list<'a>(off: &[u64], tgt: &'a [u32], id: u32) -> &'a [u32] {
+    let i = id as usize;
+    match (off.get(i), off.get(i + 1)) {
+        (Some(&a), Some(&b)) => &tgt[a as usize..b as usize],
+        _ => &[],
+    }
+}

@@ -1,0 +1,771 @@
+//! The validation on open, in the order documented in `docs/graph-format.md`
+//! ("Validation"): identity, header, section table, fit, sizes, placement, checksums,
+//! metadata, views, structure and consistency.
+//!
+//! Invariant: when [`validate`] returns, every index any accessor or search will use is
+//! in range (the structure checks always run), and with `verify_consistency` the
+//! derived sections agree with the edges, so every refutation of the index is sound.
+
+use super::format::{
+    header_checksum, meta_config, source_hash, Kind, RawEntry, RawHeader, SccInfo, WccInfo,
+    BYTE_ORDER_MARK, ENTRY_LEN, FORMAT_VERSION, HEADER_LEN, MAGIC, META_LIMIT, NO_CLOSURE,
+    SECTION_ALIGN, SECTION_COUNT, TABLE_END,
+};
+use super::{GraphFileError, GraphMeta, OpenOptions};
+use crate::labels::{self, LabelView};
+use bytemuck::{Pod, Zeroable};
+use schemas::ConfigRecord;
+use std::mem::size_of;
+use std::ops::Range;
+use std::path::Path;
+use xxhash_rust::xxh3::xxh3_64;
+
+/// What the reader keeps of a file that passed.
+pub(crate) struct Validated {
+    /// The header, as read.
+    pub(crate) header: RawHeader,
+    /// Byte range of every section, in `Kind::ALL` order.
+    pub(crate) sections: [Range<usize>; SECTION_COUNT],
+    /// The decoded metadata.
+    pub(crate) meta: GraphMeta,
+    /// Configurations in the largest SCC.
+    pub(crate) largest_scc: usize,
+}
+
+/// The whole validation, in the order documented in `docs/graph-format.md`: identity
+/// (magic, byte order, version), header, section table, sizes, checksums, metadata, then
+/// structure. Checksums come before structure so that damage is reported as what it is
+/// (a checksum mismatch in section X) rather than as one of its symptoms.
+pub(crate) fn validate(
+    bytes: &[u8],
+    path: &Path,
+    opts: &OpenOptions,
+) -> Result<Validated, GraphFileError> {
+    let have = bytes.len() as u64;
+    let p = || path.to_path_buf();
+    let corrupt = |section: &'static str, reason: String| GraphFileError::Corrupt {
+        path: p(),
+        section,
+        reason,
+    };
+    let truncated = |section: &'static str, need: u64| GraphFileError::Truncated {
+        path: p(),
+        section,
+        need,
+        have,
+    };
+
+    // Identity.
+    if bytes.len() < MAGIC.len() {
+        return Err(if MAGIC.starts_with(bytes) {
+            truncated("header", HEADER_LEN as u64)
+        } else {
+            GraphFileError::NotAGraphFile { path: p() }
+        });
+    }
+    if bytes[..MAGIC.len()] != MAGIC {
+        return Err(GraphFileError::NotAGraphFile { path: p() });
+    }
+    if bytes.len() < HEADER_LEN {
+        return Err(truncated("header", HEADER_LEN as u64));
+    }
+    let h: RawHeader = bytemuck::pod_read_unaligned(&bytes[..HEADER_LEN]);
+    if h.byte_order != BYTE_ORDER_MARK {
+        return Err(GraphFileError::ByteOrder {
+            path: p(),
+            found: h.byte_order,
+        });
+    }
+    if h.version != FORMAT_VERSION {
+        return Err(GraphFileError::UnsupportedVersion {
+            path: p(),
+            found: h.version,
+            expected: FORMAT_VERSION,
+        });
+    }
+
+    // Header and table.
+    if h.header_len as usize != HEADER_LEN {
+        return Err(corrupt(
+            "header",
+            format!(
+                "header length {} (version {FORMAT_VERSION} headers are {HEADER_LEN} bytes)",
+                h.header_len
+            ),
+        ));
+    }
+    if h.section_count as usize != SECTION_COUNT {
+        return Err(corrupt(
+            "header",
+            format!(
+                "{} sections (version {FORMAT_VERSION} files have {SECTION_COUNT})",
+                h.section_count
+            ),
+        ));
+    }
+    if bytes.len() < TABLE_END {
+        return Err(truncated("section table", TABLE_END as u64));
+    }
+    let computed = header_checksum(bytes);
+    if computed != h.header_checksum {
+        return Err(corrupt(
+            "header",
+            format!(
+                "header checksum {:#018x}, computed {computed:#018x}",
+                h.header_checksum
+            ),
+        ));
+    }
+    if h.record_size as usize != size_of::<ConfigRecord>() {
+        return Err(corrupt(
+            "header",
+            format!(
+                "configuration records of {} bytes, this build's are {}",
+                h.record_size,
+                size_of::<ConfigRecord>()
+            ),
+        ));
+    }
+    if h.flags != 0 || h.reserved != [0; 6] {
+        return Err(corrupt(
+            "header",
+            "reserved fields are not zero".to_string(),
+        ));
+    }
+    if h.n >= u64::from(u32::MAX) {
+        return Err(corrupt(
+            "header",
+            format!("{} configurations do not fit u32 ids", h.n),
+        ));
+    }
+    if h.num_sccs > h.n || h.num_wccs > h.num_sccs || (h.n > 0 && h.num_wccs == 0) {
+        return Err(corrupt(
+            "header",
+            format!(
+                "inconsistent counts: {} configurations, {} SCCs, {} WCCs",
+                h.n, h.num_sccs, h.num_wccs
+            ),
+        ));
+    }
+
+    let mut slots: [Option<RawEntry>; SECTION_COUNT] = [None; SECTION_COUNT];
+    let mut order: Vec<Kind> = Vec::with_capacity(SECTION_COUNT);
+    for i in 0..SECTION_COUNT {
+        let at = HEADER_LEN + i * ENTRY_LEN;
+        let e: RawEntry = bytemuck::pod_read_unaligned(&bytes[at..at + ENTRY_LEN]);
+        let kind = Kind::from_code(e.kind).ok_or_else(|| {
+            corrupt(
+                "section table",
+                format!("entry {i} has unknown kind {}", e.kind),
+            )
+        })?;
+        if slots[kind.index()].is_some() {
+            return Err(corrupt(
+                "section table",
+                format!("entry {i} repeats the {} section", kind.name()),
+            ));
+        }
+        if e.flags != 0 {
+            return Err(corrupt(
+                kind.name(),
+                format!("entry {i} has flags {:#x}, none are defined", e.flags),
+            ));
+        }
+        slots[kind.index()] = Some(e);
+        order.push(kind);
+    }
+    let mut entries = [RawEntry::zeroed(); SECTION_COUNT];
+    for kind in Kind::ALL {
+        entries[kind.index()] = slots[kind.index()]
+            .ok_or_else(|| corrupt("section table", format!("no {} section", kind.name())))?;
+    }
+
+    // Placement: aligned, after the table, inside the file.
+    for &kind in &order {
+        let e = entries[kind.index()];
+        if e.offset % SECTION_ALIGN as u64 != 0 {
+            return Err(corrupt(
+                kind.name(),
+                format!("offset {} is not a multiple of {SECTION_ALIGN}", e.offset),
+            ));
+        }
+        if e.offset < TABLE_END as u64 {
+            return Err(corrupt(
+                kind.name(),
+                format!("offset {} lies inside the header", e.offset),
+            ));
+        }
+        if e.offset.checked_add(e.length).is_none() {
+            return Err(corrupt(
+                kind.name(),
+                format!("offset {} + length {} overflows", e.offset, e.length),
+            ));
+        }
+    }
+    for &kind in &order {
+        let e = entries[kind.index()];
+        if e.offset + e.length > have {
+            return Err(truncated(kind.name(), e.offset + e.length));
+        }
+    }
+    // Sizes against the header's counts.
+    let (n, m, k, w) = (h.n, h.m, h.num_sccs, h.num_wccs);
+    let rs = size_of::<ConfigRecord>() as u64;
+    let expect: [(Kind, Option<u64>, &str); 13] = [
+        (Kind::Configs, n.checked_mul(rs), "n records"),
+        (
+            Kind::FwdOffsets,
+            (n + 1).checked_mul(8),
+            "n + 1 u64 offsets",
+        ),
+        (Kind::FwdTargets, m.checked_mul(4), "m u32 targets"),
+        (
+            Kind::RevOffsets,
+            (n + 1).checked_mul(8),
+            "n + 1 u64 offsets",
+        ),
+        (Kind::RevTargets, m.checked_mul(4), "m u32 targets"),
+        (Kind::SccIds, n.checked_mul(4), "n u32 ids"),
+        (Kind::WccIds, n.checked_mul(4), "n u32 ids"),
+        (
+            Kind::SccInfo,
+            k.checked_mul(24),
+            "one 24-byte record per SCC",
+        ),
+        (
+            Kind::WccInfo,
+            w.checked_mul(24),
+            "one 24-byte record per WCC",
+        ),
+        (Kind::Closure, None, ""),
+        (Kind::LabelOffsets, None, ""),
+        (Kind::LabelEntries, None, ""),
+        (Kind::LabelParents, None, ""),
+    ];
+    let label_entries_len = entries[Kind::LabelEntries.index()].length;
+    for (kind, want, what) in expect {
+        let len = entries[kind.index()].length;
+        match want {
+            Some(want) if want == len => {}
+            None if kind == Kind::LabelOffsets => {
+                let want = (2 * n + 1) * 8;
+                if len != 0 && len != want {
+                    return Err(corrupt(
+                        kind.name(),
+                        format!("length {len} bytes, expected 0 (no labels) or {want} (2n + 1 u64 offsets; n = {n})"),
+                    ));
+                }
+            }
+            None if kind == Kind::LabelEntries => {
+                if len % 4 != 0 {
+                    return Err(corrupt(kind.name(), format!("length {len} is not a whole number of u32 entries")));
+                }
+            }
+            None if kind == Kind::LabelParents => {
+                let want = label_entries_len.checked_mul(2);
+                if want != Some(len) {
+                    return Err(corrupt(
+                        kind.name(),
+                        format!("length {len} bytes, expected {} (one u64 parent link per label entry)", 2 * label_entries_len),
+                    ));
+                }
+            }
+            None if kind == Kind::Closure => {
+                if len % 8 != 0 {
+                    return Err(corrupt(kind.name(), format!("length {len} is not a whole number of u64 words")));
+                }
+            }
+            _ => {
+                return Err(corrupt(
+                    kind.name(),
+                    format!(
+                        "length {len} bytes, expected {} ({what}; n = {n}, m = {m}, {k} SCCs, {w} WCCs)",
+                        want.map_or("an impossible size".to_string(), |x| x.to_string())
+                    ),
+                ))
+            }
+        }
+    }
+    let meta_len = entries[Kind::Meta.index()].length;
+    if meta_len == 0 || meta_len > META_LIMIT as u64 {
+        return Err(corrupt(
+            "meta",
+            format!("length {meta_len} bytes, expected 1 to {META_LIMIT}"),
+        ));
+    }
+
+    // No overlaps, zero padding, nothing after the last section.
+    let mut by_offset = order.clone();
+    by_offset.sort_by_key(|k| entries[k.index()].offset);
+    let mut end = TABLE_END;
+    let mut prev: Option<Kind> = None;
+    for &kind in &by_offset {
+        let e = entries[kind.index()];
+        let start = e.offset as usize;
+        if start < end {
+            let what = prev.map_or("section table", Kind::name);
+            return Err(corrupt(kind.name(), format!("overlaps the {what}")));
+        }
+        if bytes[end..start].iter().any(|&b| b != 0) {
+            return Err(corrupt(
+                "padding",
+                format!("non-zero bytes between offsets {end} and {start}"),
+            ));
+        }
+        end = start + e.length as usize;
+        prev = Some(kind);
+    }
+    if end != bytes.len() {
+        return Err(corrupt(
+            "file",
+            format!("{} bytes after the last section", bytes.len() - end),
+        ));
+    }
+    let sections: [Range<usize>; SECTION_COUNT] = std::array::from_fn(|i| {
+        let e = entries[i];
+        e.offset as usize..(e.offset + e.length) as usize
+    });
+
+    // Checksums.
+    if opts.verify_checksums {
+        for &kind in &order {
+            let e = entries[kind.index()];
+            let got = xxh3_64(&bytes[sections[kind.index()].clone()]);
+            if got != e.checksum {
+                return Err(corrupt(
+                    kind.name(),
+                    format!(
+                        "checksum mismatch (table {:#018x}, contents {got:#018x})",
+                        e.checksum
+                    ),
+                ));
+            }
+        }
+    }
+
+    // Metadata.
+    let meta_bytes = &bytes[sections[Kind::Meta.index()].clone()];
+    let (meta, used): (GraphMeta, usize) =
+        bincode::serde::decode_from_slice(meta_bytes, meta_config()).map_err(|e| {
+            GraphFileError::Meta {
+                path: p(),
+                reason: e.to_string(),
+            }
+        })?;
+    if used != meta_bytes.len() {
+        return Err(GraphFileError::Meta {
+            path: p(),
+            reason: format!(
+                "{} bytes left over after the metadata",
+                meta_bytes.len() - used
+            ),
+        });
+    }
+    let computed = source_hash(&meta);
+    if computed != h.graph_hash {
+        return Err(GraphFileError::GraphHashMismatch {
+            path: p(),
+            stored: h.graph_hash,
+            computed,
+        });
+    }
+
+    // Typed views.
+    fn cast<'a, T: Pod>(
+        bytes: &'a [u8],
+        sections: &[Range<usize>; SECTION_COUNT],
+        kind: Kind,
+        corrupt: &dyn Fn(&'static str, String) -> GraphFileError,
+    ) -> Result<&'a [T], GraphFileError> {
+        bytemuck::try_cast_slice(&bytes[sections[kind.index()].clone()])
+            .map_err(|e| corrupt(kind.name(), format!("cannot be viewed in place: {e}")))
+    }
+    let configs: &[ConfigRecord] = cast(bytes, &sections, Kind::Configs, &corrupt)?;
+    let fwd_off: &[u64] = cast(bytes, &sections, Kind::FwdOffsets, &corrupt)?;
+    let fwd_tgt: &[u32] = cast(bytes, &sections, Kind::FwdTargets, &corrupt)?;
+    let rev_off: &[u64] = cast(bytes, &sections, Kind::RevOffsets, &corrupt)?;
+    let rev_tgt: &[u32] = cast(bytes, &sections, Kind::RevTargets, &corrupt)?;
+    let scc: &[u32] = cast(bytes, &sections, Kind::SccIds, &corrupt)?;
+    let wcc: &[u32] = cast(bytes, &sections, Kind::WccIds, &corrupt)?;
+    let scc_info: &[SccInfo] = cast(bytes, &sections, Kind::SccInfo, &corrupt)?;
+    let wcc_info: &[WccInfo] = cast(bytes, &sections, Kind::WccInfo, &corrupt)?;
+    let closure: &[u64] = cast(bytes, &sections, Kind::Closure, &corrupt)?;
+    let label_offsets: &[u64] = cast(bytes, &sections, Kind::LabelOffsets, &corrupt)?;
+    let label_entries: &[u32] = cast(bytes, &sections, Kind::LabelEntries, &corrupt)?;
+    let label_parents: &[u64] = cast(bytes, &sections, Kind::LabelParents, &corrupt)?;
+
+    let views = Views {
+        configs,
+        fwd_off,
+        fwd_tgt,
+        rev_off,
+        rev_tgt,
+        scc,
+        wcc,
+        scc_info,
+        wcc_info,
+        closure,
+        label_offsets,
+        label_entries,
+        label_parents,
+    };
+    let largest_scc = check_structure(&views, &corrupt)?;
+    if opts.verify_consistency {
+        check_consistency(&views, &corrupt)?;
+    }
+    Ok(Validated {
+        header: h,
+        sections,
+        meta,
+        largest_scc,
+    })
+}
+
+/// Every section viewed in place, for the structure and consistency checks.
+struct Views<'a> {
+    configs: &'a [ConfigRecord],
+    fwd_off: &'a [u64],
+    fwd_tgt: &'a [u32],
+    rev_off: &'a [u64],
+    rev_tgt: &'a [u32],
+    scc: &'a [u32],
+    wcc: &'a [u32],
+    scc_info: &'a [SccInfo],
+    wcc_info: &'a [WccInfo],
+    closure: &'a [u64],
+    label_offsets: &'a [u64],
+    label_entries: &'a [u32],
+    label_parents: &'a [u64],
+}
+
+/// Offsets start at 0, never decrease and end at the number of targets.
+fn check_offsets(off: &[u64], m: usize) -> Result<(), String> {
+    if off.first() != Some(&0) {
+        return Err("the first offset is not 0".to_string());
+    }
+    if let Some(i) = off.windows(2).position(|p| p[0] > p[1]) {
+        return Err(format!(
+            "offsets decrease at vertex {i} ({} > {})",
+            off[i],
+            off[i + 1]
+        ));
+    }
+    if off.last() != Some(&(m as u64)) {
+        return Err(format!(
+            "the last offset is {:?}, expected m = {m}",
+            off.last()
+        ));
+    }
+    Ok(())
+}
+
+/// The checks that always run: offsets and a maximum over both CSRs (sequential,
+/// vectorised) and O(n + SCCs + WCCs) for the component tables. Returns the largest SCC's size.
+///
+/// What it guarantees: every index any accessor or search will use is in range (no
+/// panic, no out-of-bounds view, no endless loop); component tables agree with the
+/// per-vertex ids; each WCC has one base face (so `OtherBaseFace` is
+/// only ever said of different components); closure rows are where the component table
+/// says and every SCC reaches itself. What ties these to the edges is
+/// `check_consistency`'s job.
+fn check_structure(
+    v: &Views,
+    corrupt: &dyn Fn(&'static str, String) -> GraphFileError,
+) -> Result<usize, GraphFileError> {
+    let n = v.configs.len();
+    let m = v.fwd_tgt.len();
+    let (k, w) = (v.scc_info.len(), v.wcc_info.len());
+    check_offsets(v.fwd_off, m).map_err(|r| corrupt("fwd_offsets", r))?;
+    check_offsets(v.rev_off, m).map_err(|r| corrupt("rev_offsets", r))?;
+    check_targets(v.fwd_off, v.fwd_tgt, n).map_err(|r| corrupt("fwd_targets", r))?;
+    check_targets(v.rev_off, v.rev_tgt, n).map_err(|r| corrupt("rev_targets", r))?;
+
+    // Components: ids in range, sizes and memberships consistent.
+    let mut scc_len = vec![0u32; k];
+    let mut wcc_len = vec![0u32; w];
+    for u in 0..n {
+        let (c, d) = (v.scc[u] as usize, v.wcc[u] as usize);
+        if c >= k {
+            return Err(corrupt(
+                "scc_ids",
+                format!("vertex {u} has SCC {c}, there are {k}"),
+            ));
+        }
+        if d >= w {
+            return Err(corrupt(
+                "wcc_ids",
+                format!("vertex {u} has WCC {d}, there are {w}"),
+            ));
+        }
+        if v.scc_info[c].wcc as usize != d {
+            return Err(corrupt(
+                "scc_info",
+                format!(
+                    "SCC {c} is recorded in WCC {}, but its vertex {u} is in WCC {d}",
+                    v.scc_info[c].wcc
+                ),
+            ));
+        }
+        if d < w && v.configs[u].base_face != v.wcc_info[d].base_face {
+            return Err(corrupt(
+                "wcc_info",
+                format!(
+                    "vertex {u} rests on face {}, its WCC {d} is recorded on face {}",
+                    v.configs[u].base_face, v.wcc_info[d].base_face
+                ),
+            ));
+        }
+        scc_len[c] += 1;
+        wcc_len[d] += 1;
+    }
+    let mut wcc_sccs = vec![0u32; w];
+    let mut largest = 0usize;
+    for (c, s) in v.scc_info.iter().enumerate() {
+        if s.reserved != 0 {
+            return Err(corrupt(
+                "scc_info",
+                format!("SCC {c}: reserved field is not zero"),
+            ));
+        }
+        if s.len == 0 || s.len != scc_len[c] {
+            return Err(corrupt(
+                "scc_info",
+                format!(
+                    "SCC {c} is recorded with {} vertices, has {}",
+                    s.len, scc_len[c]
+                ),
+            ));
+        }
+        let d = s.wcc as usize;
+        if d >= w {
+            return Err(corrupt(
+                "scc_info",
+                format!("SCC {c} names WCC {d}, there are {w}"),
+            ));
+        }
+        if s.local != wcc_sccs[d] {
+            return Err(corrupt(
+                "scc_info",
+                format!(
+                    "SCC {c} has local index {}, expected {}",
+                    s.local, wcc_sccs[d]
+                ),
+            ));
+        }
+        if s.low > s.post || s.post as usize >= k {
+            return Err(corrupt(
+                "scc_info",
+                format!("SCC {c} has interval [{}, {}]", s.low, s.post),
+            ));
+        }
+        wcc_sccs[d] += 1;
+        largest = largest.max(s.len as usize);
+    }
+    let mut words = 0u64;
+    for (d, info) in v.wcc_info.iter().enumerate() {
+        if info.reserved != 0 {
+            return Err(corrupt(
+                "wcc_info",
+                format!("WCC {d}: reserved field is not zero"),
+            ));
+        }
+        if info.len == 0 || info.len != wcc_len[d] || info.num_sccs != wcc_sccs[d] {
+            return Err(corrupt(
+                "wcc_info",
+                format!(
+                    "WCC {d} is recorded with {} vertices and {} SCCs, has {} and {}",
+                    info.len, info.num_sccs, wcc_len[d], wcc_sccs[d]
+                ),
+            ));
+        }
+        if info.closure_offset != NO_CLOSURE {
+            if info.closure_offset != words {
+                return Err(corrupt(
+                    "wcc_info",
+                    format!(
+                        "WCC {d}: closure rows at word {}, expected {words}",
+                        info.closure_offset
+                    ),
+                ));
+            }
+            words += u64::from(info.num_sccs) * info.words_per_row();
+        }
+    }
+    if words != v.closure.len() as u64 {
+        return Err(corrupt(
+            "closure",
+            format!("{} words, the components need {words}", v.closure.len()),
+        ));
+    }
+    for (c, s) in v.scc_info.iter().enumerate() {
+        let info = v.wcc_info[s.wcc as usize];
+        if info.closure_offset != NO_CLOSURE {
+            let word = info.closure_offset
+                + u64::from(s.local) * info.words_per_row()
+                + u64::from(s.local / 64);
+            if v.closure[word as usize] >> (s.local % 64) & 1 == 0 {
+                return Err(corrupt("closure", format!("SCC {c} does not reach itself")));
+            }
+        }
+    }
+    // Lengths were checked against n with the table: offsets are empty or 2n + 1, and
+    // parents run parallel to entries.
+    if v.label_offsets.is_empty() {
+        if !v.label_entries.is_empty() {
+            return Err(corrupt(
+                "label_entries",
+                format!("{} entries but no label offsets", v.label_entries.len()),
+            ));
+        }
+    } else {
+        check_offsets(v.label_offsets, v.label_entries.len())
+            .map_err(|r| corrupt("label_offsets", r))?;
+    }
+
+    Ok(largest)
+}
+
+/// Every target is a vertex: a branch-free maximum over the whole array, which
+/// vectorises; the slow search for the culprit only runs on failure.
+fn check_targets(off: &[u64], tgt: &[u32], n: usize) -> Result<(), String> {
+    let max = tgt.iter().fold(0u32, |a, &b| a.max(b));
+    if tgt.is_empty() || (max as usize) < n {
+        return Ok(());
+    }
+    let at = tgt.iter().position(|&t| t as usize >= n).unwrap_or(0);
+    let u = off.partition_point(|&o| o <= at as u64).saturating_sub(1);
+    Err(format!(
+        "vertex {u} lists {}, there are {n} configurations",
+        tgt[at]
+    ))
+}
+
+/// The derived sections agree with the edges, in one O(m) pass over the forward lists:
+/// forward lists strictly increase without self-loops, the reverse lists are exactly
+/// their transpose (so a backward search walks only real edges, and they are sorted
+/// too), and every edge stays inside one WCC, never decreases the SCC id and respects
+/// the interval labels (so every refutation the index makes is sound). Needs
+/// `check_structure` to have passed.
+fn check_consistency(
+    v: &Views,
+    corrupt: &dyn Fn(&'static str, String) -> GraphFileError,
+) -> Result<(), GraphFileError> {
+    let n = v.configs.len();
+    // The loop only accumulates a verdict per list; `edge_diagnosis` finds the culprit.
+    let key: Vec<u64> = (0..n)
+        .map(|u| u64::from(v.wcc[u]) << 32 | u64::from(v.scc[u]))
+        .collect();
+    let mut cursor: Vec<u64> = v.rev_off[..n].to_vec();
+    for u in 0..n {
+        // In range: `check_structure` ran first.
+        let list = &v.fwd_tgt[v.fwd_off[u] as usize..v.fwd_off[u + 1] as usize];
+        let ku = key[u];
+        let mut bad = false;
+        let mut crosses = false;
+        let mut prev: i64 = -1;
+        for &t in list {
+            // Strictly increasing, no self-loop.
+            bad |= i64::from(t) <= prev || t as usize == u;
+            prev = i64::from(t);
+            let kt = key[t as usize];
+            // Same WCC (high half equal) and SCC id not decreasing (low half).
+            bad |= (kt >> 32 != ku >> 32) | ((kt as u32) < (ku as u32));
+            crosses |= kt != ku;
+            let c = &mut cursor[t as usize];
+            bad |= *c >= v.rev_off[t as usize + 1] || v.rev_tgt[*c as usize] != u as u32;
+            *c += 1;
+        }
+        if crosses && !bad {
+            let a = v.scc_info[ku as u32 as usize];
+            for &t in list {
+                let b = v.scc_info[key[t as usize] as u32 as usize];
+                bad |= key[t as usize] != ku && !(a.low <= b.low && b.post < a.post);
+            }
+        }
+        if bad {
+            return Err(edge_diagnosis(v, u, corrupt));
+        }
+    }
+    if let Some(t) = (0..n).find(|&t| cursor[t] != v.rev_off[t + 1]) {
+        return Err(corrupt(
+            "rev_targets",
+            format!("predecessors of {t} list vertices without an edge to {t}"),
+        ));
+    }
+    if let Some(view) = LabelView::new(n, v.label_offsets, v.label_entries, v.label_parents) {
+        labels::check_entries(&view).map_err(|r| corrupt("label_entries", r))?;
+    }
+    Ok(())
+}
+
+/// The precise complaint about vertex `u`'s forward list, once the fast pass in
+/// `check_consistency` has found something wrong with it (slow, runs at most once).
+fn edge_diagnosis(
+    v: &Views,
+    u: usize,
+    corrupt: &dyn Fn(&'static str, String) -> GraphFileError,
+) -> GraphFileError {
+    let n = v.configs.len();
+    let list = &v.fwd_tgt[v.fwd_off[u] as usize..v.fwd_off[u + 1] as usize];
+    let (cu, du) = (v.scc[u], v.wcc[u]);
+    if let Some(p) = list.windows(2).position(|p| p[0] >= p[1]) {
+        return corrupt(
+            "fwd_targets",
+            format!(
+                "successors of {u} are not strictly increasing ({} then {})",
+                list[p],
+                list[p + 1]
+            ),
+        );
+    }
+    if list.binary_search(&(u as u32)).is_ok() {
+        return corrupt(
+            "fwd_targets",
+            format!("vertex {u} lists itself (a self-loop)"),
+        );
+    }
+    // The reverse lists were consumed in order up to `u`: recompute the cursors.
+    let mut cursor: Vec<u64> = v.rev_off[..n].to_vec();
+    for w in 0..u {
+        for &t in &v.fwd_tgt[v.fwd_off[w] as usize..v.fwd_off[w + 1] as usize] {
+            cursor[t as usize] += 1;
+        }
+    }
+    for &t in list {
+        let ti = t as usize;
+        if v.wcc[ti] != du {
+            return corrupt(
+                "wcc_ids",
+                format!("edge {u} -> {t} joins WCCs {du} and {}", v.wcc[ti]),
+            );
+        }
+        let ct = v.scc[ti];
+        if ct < cu {
+            return corrupt(
+                "scc_ids",
+                format!("edge {u} -> {t} goes from SCC {cu} back to SCC {ct}"),
+            );
+        }
+        if ct != cu {
+            let (a, b) = (v.scc_info[cu as usize], v.scc_info[ct as usize]);
+            if !(a.low <= b.low && b.post < a.post) {
+                return corrupt(
+                    "scc_info",
+                    format!("interval labels of SCCs {cu} and {ct} contradict edge {u} -> {t}"),
+                );
+            }
+        }
+        let c = cursor[ti];
+        if c >= v.rev_off[ti + 1] || v.rev_tgt[c as usize] != u as u32 {
+            return corrupt(
+                "rev_targets",
+                format!("predecessors of {t} do not list {u} where edge {u} -> {t} puts it"),
+            );
+        }
+        cursor[ti] += 1;
+    }
+    corrupt(
+        "fwd_targets",
+        format!("successors of {u} fail a check that no longer fails"),
+    )
+}
