@@ -6,7 +6,7 @@
 //! * [`components`]: strongly connected components (iterative Tarjan, ids in
 //!   topological order), weakly connected components (numbered by smallest vertex), and
 //!   how the first nest in the second ([`Components`]).
-//! * [`condensation`]: the DAG of SCCs.
+//! * [`condensation`](mod@condensation): the DAG of SCCs.
 //! * [`reach`]: the reachability index over that DAG: interval labels for every SCC
 //!   and transitive-closure bitsets ([`Closure`]) per WCC, within a byte budget.
 //!

@@ -97,7 +97,9 @@ pub enum GraphFileError {
         /// [`source_hash`](super::source_hash) of the decoded metadata.
         computed: u64,
     },
-    /// [`write_graph`](super::write_graph) was given data that breaks the format's preconditions.
+    /// [`write_graph`] was given data that breaks the format's preconditions.
+    ///
+    /// [`write_graph`]: super::write_graph
     #[error("{}: cannot write graph: {reason}", path.display())]
     InvalidInput {
         /// The file that was to be written.

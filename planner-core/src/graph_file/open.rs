@@ -39,11 +39,13 @@ pub struct OpenOptions {
     /// respects the interval labels.
     ///
     /// This is what keeps plans from a file that passes its checksums but was not
-    /// written by [`write_graph`](super::write_graph) (another writer, a bug) real paths with sound
+    /// written by [`write_graph`] (another writer, a bug) real paths with sound
     /// unreachability answers. A file whose checksums pass is consistent by
     /// construction, so with `verify_checksums` on this is a second line of defence;
     /// with both off, damage to these sections could yield wrong (but never unsafe)
     /// answers. One pass over the forward lists with a few random reads per edge.
+    ///
+    /// [`write_graph`]: super::write_graph
     pub verify_consistency: bool,
 }
 
@@ -79,8 +81,10 @@ impl Backing {
 /// A validated, memory-mapped graph file.
 ///
 /// All slices it hands out are views into the map: opening costs validation only, not
-/// loading. The file must not be modified while a `Graph` maps it; [`write_graph`](super::write_graph)
+/// loading. The file must not be modified while a `Graph` maps it; [`write_graph`]
 /// replaces files by rename, which is safe.
+///
+/// [`write_graph`]: super::write_graph
 pub struct Graph {
     path: PathBuf,
     backing: Backing,

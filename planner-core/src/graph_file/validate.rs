@@ -1,6 +1,7 @@
 //! The validation on open, in the order documented in `docs/graph-format.md`
 //! ("Validation"): identity, header, section table, fit, sizes, placement, checksums,
-//! metadata, views, structure and consistency.
+//! metadata, views, structure and consistency. The step numbers in the docs below are
+//! that section's.
 //!
 //! Invariant: when [`validate`] returns, every index any accessor or search will use is
 //! in range (the structure checks always run), and with `verify_consistency` the
@@ -8,8 +9,8 @@
 
 use super::format::{
     header_checksum, meta_config, source_hash, Kind, RawEntry, RawHeader, SccInfo, WccInfo,
-    BYTE_ORDER_MARK, ENTRY_LEN, FORMAT_VERSION, HEADER_LEN, MAGIC, META_LIMIT, NO_CLOSURE,
-    SECTION_ALIGN, SECTION_COUNT, TABLE_END,
+    BYTE_ORDER_MARK, COMPONENT_RECORD_LEN, ENTRY_LEN, FORMAT_VERSION, HEADER_LEN, MAGIC,
+    META_LIMIT, NO_CLOSURE, SECTION_ALIGN, SECTION_COUNT, TABLE_END,
 };
 use super::{GraphFileError, GraphMeta, OpenOptions};
 use crate::labels::{self, LabelView};
@@ -17,7 +18,7 @@ use bytemuck::{Pod, Zeroable};
 use schemas::ConfigRecord;
 use std::mem::size_of;
 use std::ops::Range;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use xxhash_rust::xxh3::xxh3_64;
 
 /// What the reader keeps of a file that passed.
@@ -41,52 +42,104 @@ pub(crate) fn validate(
     path: &Path,
     opts: &OpenOptions,
 ) -> Result<Validated, GraphFileError> {
-    let have = bytes.len() as u64;
-    let p = || path.to_path_buf();
-    let corrupt = |section: &'static str, reason: String| GraphFileError::Corrupt {
-        path: p(),
-        section,
-        reason,
+    let blame = Blame {
+        path,
+        have: bytes.len() as u64,
     };
-    let truncated = |section: &'static str, need: u64| GraphFileError::Truncated {
-        path: p(),
-        section,
-        need,
-        have,
-    };
+    let header = check_identity(bytes, &blame)?;
+    check_header(bytes, &header, &blame)?;
+    let (entries, order) = read_table(bytes, &blame)?;
+    check_section_bounds(&entries, &order, &blame)?;
+    check_sizes(&header, &entries, &blame)?;
+    let sections = check_placement(bytes, &entries, &order, &blame)?;
+    if opts.verify_checksums {
+        check_checksums(bytes, &entries, &order, &sections, &blame)?;
+    }
+    let meta = decode_meta(bytes, &sections, &header, &blame)?;
+    let views = Views::cast(bytes, &sections, &blame)?;
+    let corrupt = |section, reason| blame.corrupt(section, reason);
+    let largest_scc = check_structure(&views, &corrupt)?;
+    if opts.verify_consistency {
+        check_consistency(&views, &corrupt)?;
+    }
+    Ok(Validated {
+        header,
+        sections,
+        meta,
+        largest_scc,
+    })
+}
 
-    // Identity.
+/// Makes the errors about one file.
+struct Blame<'p> {
+    path: &'p Path,
+    /// The file's length.
+    have: u64,
+}
+
+impl Blame<'_> {
+    /// The file, for an error to name.
+    fn path(&self) -> PathBuf {
+        self.path.to_path_buf()
+    }
+
+    /// `section` ("header", "padding", a section name, ...) is wrong: `reason`.
+    fn corrupt(&self, section: &'static str, reason: String) -> GraphFileError {
+        GraphFileError::Corrupt {
+            path: self.path(),
+            section,
+            reason,
+        }
+    }
+
+    /// The file ends before `section` does, which needs `need` bytes.
+    fn truncated(&self, section: &'static str, need: u64) -> GraphFileError {
+        GraphFileError::Truncated {
+            path: self.path(),
+            section,
+            need,
+            have: self.have,
+        }
+    }
+}
+
+/// Step 1: the magic, byte-order mark and version, before anything is interpreted.
+/// Returns the header.
+fn check_identity(bytes: &[u8], blame: &Blame) -> Result<RawHeader, GraphFileError> {
     if bytes.len() < MAGIC.len() {
         return Err(if MAGIC.starts_with(bytes) {
-            truncated("header", HEADER_LEN as u64)
+            blame.truncated("header", HEADER_LEN as u64)
         } else {
-            GraphFileError::NotAGraphFile { path: p() }
+            GraphFileError::NotAGraphFile { path: blame.path() }
         });
     }
     if bytes[..MAGIC.len()] != MAGIC {
-        return Err(GraphFileError::NotAGraphFile { path: p() });
+        return Err(GraphFileError::NotAGraphFile { path: blame.path() });
     }
     if bytes.len() < HEADER_LEN {
-        return Err(truncated("header", HEADER_LEN as u64));
+        return Err(blame.truncated("header", HEADER_LEN as u64));
     }
     let h: RawHeader = bytemuck::pod_read_unaligned(&bytes[..HEADER_LEN]);
     if h.byte_order != BYTE_ORDER_MARK {
         return Err(GraphFileError::ByteOrder {
-            path: p(),
+            path: blame.path(),
             found: h.byte_order,
         });
     }
     if h.version != FORMAT_VERSION {
         return Err(GraphFileError::UnsupportedVersion {
-            path: p(),
+            path: blame.path(),
             found: h.version,
             expected: FORMAT_VERSION,
         });
     }
+    Ok(h)
+}
 
-    // Header and table.
+/// Step 2: the header's own fields (its checksum covers the section table too).
+fn check_header(bytes: &[u8], h: &RawHeader, blame: &Blame) -> Result<(), GraphFileError> {
     if h.header_len as usize != HEADER_LEN {
-        return Err(corrupt(
+        return Err(blame.corrupt(
             "header",
             format!(
                 "header length {} (version {FORMAT_VERSION} headers are {HEADER_LEN} bytes)",
@@ -95,7 +148,7 @@ pub(crate) fn validate(
         ));
     }
     if h.section_count as usize != SECTION_COUNT {
-        return Err(corrupt(
+        return Err(blame.corrupt(
             "header",
             format!(
                 "{} sections (version {FORMAT_VERSION} files have {SECTION_COUNT})",
@@ -104,11 +157,11 @@ pub(crate) fn validate(
         ));
     }
     if bytes.len() < TABLE_END {
-        return Err(truncated("section table", TABLE_END as u64));
+        return Err(blame.truncated("section table", TABLE_END as u64));
     }
     let computed = header_checksum(bytes);
     if computed != h.header_checksum {
-        return Err(corrupt(
+        return Err(blame.corrupt(
             "header",
             format!(
                 "header checksum {:#018x}, computed {computed:#018x}",
@@ -117,7 +170,7 @@ pub(crate) fn validate(
         ));
     }
     if h.record_size as usize != size_of::<ConfigRecord>() {
-        return Err(corrupt(
+        return Err(blame.corrupt(
             "header",
             format!(
                 "configuration records of {} bytes, this build's are {}",
@@ -127,19 +180,16 @@ pub(crate) fn validate(
         ));
     }
     if h.flags != 0 || h.reserved != [0; 6] {
-        return Err(corrupt(
-            "header",
-            "reserved fields are not zero".to_string(),
-        ));
+        return Err(blame.corrupt("header", "reserved fields are not zero".to_string()));
     }
     if h.n >= u64::from(u32::MAX) {
-        return Err(corrupt(
+        return Err(blame.corrupt(
             "header",
             format!("{} configurations do not fit u32 ids", h.n),
         ));
     }
     if h.num_sccs > h.n || h.num_wccs > h.num_sccs || (h.n > 0 && h.num_wccs == 0) {
-        return Err(corrupt(
+        return Err(blame.corrupt(
             "header",
             format!(
                 "inconsistent counts: {} configurations, {} SCCs, {} WCCs",
@@ -147,26 +197,34 @@ pub(crate) fn validate(
             ),
         ));
     }
+    Ok(())
+}
 
+/// Step 3: every kind known and present once, flags zero. Returns the entries by kind
+/// and the kinds in table order.
+fn read_table(
+    bytes: &[u8],
+    blame: &Blame,
+) -> Result<([RawEntry; SECTION_COUNT], Vec<Kind>), GraphFileError> {
     let mut slots: [Option<RawEntry>; SECTION_COUNT] = [None; SECTION_COUNT];
     let mut order: Vec<Kind> = Vec::with_capacity(SECTION_COUNT);
     for i in 0..SECTION_COUNT {
         let at = HEADER_LEN + i * ENTRY_LEN;
         let e: RawEntry = bytemuck::pod_read_unaligned(&bytes[at..at + ENTRY_LEN]);
         let kind = Kind::from_code(e.kind).ok_or_else(|| {
-            corrupt(
+            blame.corrupt(
                 "section table",
                 format!("entry {i} has unknown kind {}", e.kind),
             )
         })?;
         if slots[kind.index()].is_some() {
-            return Err(corrupt(
+            return Err(blame.corrupt(
                 "section table",
                 format!("entry {i} repeats the {} section", kind.name()),
             ));
         }
         if e.flags != 0 {
-            return Err(corrupt(
+            return Err(blame.corrupt(
                 kind.name(),
                 format!("entry {i} has flags {:#x}, none are defined", e.flags),
             ));
@@ -177,38 +235,54 @@ pub(crate) fn validate(
     let mut entries = [RawEntry::zeroed(); SECTION_COUNT];
     for kind in Kind::ALL {
         entries[kind.index()] = slots[kind.index()]
-            .ok_or_else(|| corrupt("section table", format!("no {} section", kind.name())))?;
+            .ok_or_else(|| blame.corrupt("section table", format!("no {} section", kind.name())))?;
     }
+    Ok((entries, order))
+}
 
-    // Placement: aligned, after the table, inside the file.
-    for &kind in &order {
+/// Steps 3 and 4: every section aligned, after the table, without overflow, and (in
+/// table order) inside the file.
+fn check_section_bounds(
+    entries: &[RawEntry; SECTION_COUNT],
+    order: &[Kind],
+    blame: &Blame,
+) -> Result<(), GraphFileError> {
+    for &kind in order {
         let e = entries[kind.index()];
-        if e.offset % SECTION_ALIGN as u64 != 0 {
-            return Err(corrupt(
+        if !e.offset.is_multiple_of(SECTION_ALIGN as u64) {
+            return Err(blame.corrupt(
                 kind.name(),
                 format!("offset {} is not a multiple of {SECTION_ALIGN}", e.offset),
             ));
         }
         if e.offset < TABLE_END as u64 {
-            return Err(corrupt(
+            return Err(blame.corrupt(
                 kind.name(),
                 format!("offset {} lies inside the header", e.offset),
             ));
         }
         if e.offset.checked_add(e.length).is_none() {
-            return Err(corrupt(
+            return Err(blame.corrupt(
                 kind.name(),
                 format!("offset {} + length {} overflows", e.offset, e.length),
             ));
         }
     }
-    for &kind in &order {
+    for &kind in order {
         let e = entries[kind.index()];
-        if e.offset + e.length > have {
-            return Err(truncated(kind.name(), e.offset + e.length));
+        if e.offset + e.length > blame.have {
+            return Err(blame.truncated(kind.name(), e.offset + e.length));
         }
     }
-    // Sizes against the header's counts.
+    Ok(())
+}
+
+/// Step 5: every length as the header's counts require.
+fn check_sizes(
+    h: &RawHeader,
+    entries: &[RawEntry; SECTION_COUNT],
+    blame: &Blame,
+) -> Result<(), GraphFileError> {
     let (n, m, k, w) = (h.n, h.m, h.num_sccs, h.num_wccs);
     let rs = size_of::<ConfigRecord>() as u64;
     let expect: [(Kind, Option<u64>, &str); 13] = [
@@ -229,12 +303,12 @@ pub(crate) fn validate(
         (Kind::WccIds, n.checked_mul(4), "n u32 ids"),
         (
             Kind::SccInfo,
-            k.checked_mul(24),
+            k.checked_mul(COMPONENT_RECORD_LEN as u64),
             "one 24-byte record per SCC",
         ),
         (
             Kind::WccInfo,
-            w.checked_mul(24),
+            w.checked_mul(COMPONENT_RECORD_LEN as u64),
             "one 24-byte record per WCC",
         ),
         (Kind::Closure, None, ""),
@@ -250,33 +324,33 @@ pub(crate) fn validate(
             None if kind == Kind::LabelOffsets => {
                 let want = (2 * n + 1) * 8;
                 if len != 0 && len != want {
-                    return Err(corrupt(
+                    return Err(blame.corrupt(
                         kind.name(),
                         format!("length {len} bytes, expected 0 (no labels) or {want} (2n + 1 u64 offsets; n = {n})"),
                     ));
                 }
             }
             None if kind == Kind::LabelEntries => {
-                if len % 4 != 0 {
-                    return Err(corrupt(kind.name(), format!("length {len} is not a whole number of u32 entries")));
+                if !len.is_multiple_of(4) {
+                    return Err(blame.corrupt(kind.name(), format!("length {len} is not a whole number of u32 entries")));
                 }
             }
             None if kind == Kind::LabelParents => {
                 let want = label_entries_len.checked_mul(2);
                 if want != Some(len) {
-                    return Err(corrupt(
+                    return Err(blame.corrupt(
                         kind.name(),
                         format!("length {len} bytes, expected {} (one u64 parent link per label entry)", 2 * label_entries_len),
                     ));
                 }
             }
             None if kind == Kind::Closure => {
-                if len % 8 != 0 {
-                    return Err(corrupt(kind.name(), format!("length {len} is not a whole number of u64 words")));
+                if !len.is_multiple_of(8) {
+                    return Err(blame.corrupt(kind.name(), format!("length {len} is not a whole number of u64 words")));
                 }
             }
             _ => {
-                return Err(corrupt(
+                return Err(blame.corrupt(
                     kind.name(),
                     format!(
                         "length {len} bytes, expected {} ({what}; n = {n}, m = {m}, {k} SCCs, {w} WCCs)",
@@ -288,14 +362,23 @@ pub(crate) fn validate(
     }
     let meta_len = entries[Kind::Meta.index()].length;
     if meta_len == 0 || meta_len > META_LIMIT as u64 {
-        return Err(corrupt(
+        return Err(blame.corrupt(
             "meta",
             format!("length {meta_len} bytes, expected 1 to {META_LIMIT}"),
         ));
     }
+    Ok(())
+}
 
-    // No overlaps, zero padding, nothing after the last section.
-    let mut by_offset = order.clone();
+/// Step 6: no overlaps, zero padding, nothing after the last section. Returns the byte
+/// range of every section.
+fn check_placement(
+    bytes: &[u8],
+    entries: &[RawEntry; SECTION_COUNT],
+    order: &[Kind],
+    blame: &Blame,
+) -> Result<[Range<usize>; SECTION_COUNT], GraphFileError> {
+    let mut by_offset = order.to_vec();
     by_offset.sort_by_key(|k| entries[k.index()].offset);
     let mut end = TABLE_END;
     let mut prev: Option<Kind> = None;
@@ -304,10 +387,10 @@ pub(crate) fn validate(
         let start = e.offset as usize;
         if start < end {
             let what = prev.map_or("section table", Kind::name);
-            return Err(corrupt(kind.name(), format!("overlaps the {what}")));
+            return Err(blame.corrupt(kind.name(), format!("overlaps the {what}")));
         }
         if bytes[end..start].iter().any(|&b| b != 0) {
-            return Err(corrupt(
+            return Err(blame.corrupt(
                 "padding",
                 format!("non-zero bytes between offsets {end} and {start}"),
             ));
@@ -316,45 +399,59 @@ pub(crate) fn validate(
         prev = Some(kind);
     }
     if end != bytes.len() {
-        return Err(corrupt(
+        return Err(blame.corrupt(
             "file",
             format!("{} bytes after the last section", bytes.len() - end),
         ));
     }
-    let sections: [Range<usize>; SECTION_COUNT] = std::array::from_fn(|i| {
+    Ok(std::array::from_fn(|i| {
         let e = entries[i];
         e.offset as usize..(e.offset + e.length) as usize
-    });
+    }))
+}
 
-    // Checksums.
-    if opts.verify_checksums {
-        for &kind in &order {
-            let e = entries[kind.index()];
-            let got = xxh3_64(&bytes[sections[kind.index()].clone()]);
-            if got != e.checksum {
-                return Err(corrupt(
-                    kind.name(),
-                    format!(
-                        "checksum mismatch (table {:#018x}, contents {got:#018x})",
-                        e.checksum
-                    ),
-                ));
-            }
+/// Step 7: the checksum of every section, in table order.
+fn check_checksums(
+    bytes: &[u8],
+    entries: &[RawEntry; SECTION_COUNT],
+    order: &[Kind],
+    sections: &[Range<usize>; SECTION_COUNT],
+    blame: &Blame,
+) -> Result<(), GraphFileError> {
+    for &kind in order {
+        let e = entries[kind.index()];
+        let got = xxh3_64(&bytes[sections[kind.index()].clone()]);
+        if got != e.checksum {
+            return Err(blame.corrupt(
+                kind.name(),
+                format!(
+                    "checksum mismatch (table {:#018x}, contents {got:#018x})",
+                    e.checksum
+                ),
+            ));
         }
     }
+    Ok(())
+}
 
-    // Metadata.
+/// Step 8: the metadata decodes whole and hashes to the header's graph hash.
+fn decode_meta(
+    bytes: &[u8],
+    sections: &[Range<usize>; SECTION_COUNT],
+    h: &RawHeader,
+    blame: &Blame,
+) -> Result<GraphMeta, GraphFileError> {
     let meta_bytes = &bytes[sections[Kind::Meta.index()].clone()];
     let (meta, used): (GraphMeta, usize) =
         bincode::serde::decode_from_slice(meta_bytes, meta_config()).map_err(|e| {
             GraphFileError::Meta {
-                path: p(),
+                path: blame.path(),
                 reason: e.to_string(),
             }
         })?;
     if used != meta_bytes.len() {
         return Err(GraphFileError::Meta {
-            path: p(),
+            path: blame.path(),
             reason: format!(
                 "{} bytes left over after the metadata",
                 meta_bytes.len() - used
@@ -364,61 +461,12 @@ pub(crate) fn validate(
     let computed = source_hash(&meta);
     if computed != h.graph_hash {
         return Err(GraphFileError::GraphHashMismatch {
-            path: p(),
+            path: blame.path(),
             stored: h.graph_hash,
             computed,
         });
     }
-
-    // Typed views.
-    fn cast<'a, T: Pod>(
-        bytes: &'a [u8],
-        sections: &[Range<usize>; SECTION_COUNT],
-        kind: Kind,
-        corrupt: &dyn Fn(&'static str, String) -> GraphFileError,
-    ) -> Result<&'a [T], GraphFileError> {
-        bytemuck::try_cast_slice(&bytes[sections[kind.index()].clone()])
-            .map_err(|e| corrupt(kind.name(), format!("cannot be viewed in place: {e}")))
-    }
-    let configs: &[ConfigRecord] = cast(bytes, &sections, Kind::Configs, &corrupt)?;
-    let fwd_off: &[u64] = cast(bytes, &sections, Kind::FwdOffsets, &corrupt)?;
-    let fwd_tgt: &[u32] = cast(bytes, &sections, Kind::FwdTargets, &corrupt)?;
-    let rev_off: &[u64] = cast(bytes, &sections, Kind::RevOffsets, &corrupt)?;
-    let rev_tgt: &[u32] = cast(bytes, &sections, Kind::RevTargets, &corrupt)?;
-    let scc: &[u32] = cast(bytes, &sections, Kind::SccIds, &corrupt)?;
-    let wcc: &[u32] = cast(bytes, &sections, Kind::WccIds, &corrupt)?;
-    let scc_info: &[SccInfo] = cast(bytes, &sections, Kind::SccInfo, &corrupt)?;
-    let wcc_info: &[WccInfo] = cast(bytes, &sections, Kind::WccInfo, &corrupt)?;
-    let closure: &[u64] = cast(bytes, &sections, Kind::Closure, &corrupt)?;
-    let label_offsets: &[u64] = cast(bytes, &sections, Kind::LabelOffsets, &corrupt)?;
-    let label_entries: &[u32] = cast(bytes, &sections, Kind::LabelEntries, &corrupt)?;
-    let label_parents: &[u64] = cast(bytes, &sections, Kind::LabelParents, &corrupt)?;
-
-    let views = Views {
-        configs,
-        fwd_off,
-        fwd_tgt,
-        rev_off,
-        rev_tgt,
-        scc,
-        wcc,
-        scc_info,
-        wcc_info,
-        closure,
-        label_offsets,
-        label_entries,
-        label_parents,
-    };
-    let largest_scc = check_structure(&views, &corrupt)?;
-    if opts.verify_consistency {
-        check_consistency(&views, &corrupt)?;
-    }
-    Ok(Validated {
-        header: h,
-        sections,
-        meta,
-        largest_scc,
-    })
+    Ok(meta)
 }
 
 /// Every section viewed in place, for the structure and consistency checks.
@@ -436,6 +484,40 @@ struct Views<'a> {
     label_offsets: &'a [u64],
     label_entries: &'a [u32],
     label_parents: &'a [u64],
+}
+
+impl<'a> Views<'a> {
+    /// Step 9: every section cast to its element type (alignment and length re-checked).
+    fn cast(
+        bytes: &'a [u8],
+        sections: &[Range<usize>; SECTION_COUNT],
+        blame: &Blame,
+    ) -> Result<Views<'a>, GraphFileError> {
+        fn view<'a, T: Pod>(
+            bytes: &'a [u8],
+            sections: &[Range<usize>; SECTION_COUNT],
+            kind: Kind,
+            blame: &Blame,
+        ) -> Result<&'a [T], GraphFileError> {
+            bytemuck::try_cast_slice(&bytes[sections[kind.index()].clone()])
+                .map_err(|e| blame.corrupt(kind.name(), format!("cannot be viewed in place: {e}")))
+        }
+        Ok(Views {
+            configs: view(bytes, sections, Kind::Configs, blame)?,
+            fwd_off: view(bytes, sections, Kind::FwdOffsets, blame)?,
+            fwd_tgt: view(bytes, sections, Kind::FwdTargets, blame)?,
+            rev_off: view(bytes, sections, Kind::RevOffsets, blame)?,
+            rev_tgt: view(bytes, sections, Kind::RevTargets, blame)?,
+            scc: view(bytes, sections, Kind::SccIds, blame)?,
+            wcc: view(bytes, sections, Kind::WccIds, blame)?,
+            scc_info: view(bytes, sections, Kind::SccInfo, blame)?,
+            wcc_info: view(bytes, sections, Kind::WccInfo, blame)?,
+            closure: view(bytes, sections, Kind::Closure, blame)?,
+            label_offsets: view(bytes, sections, Kind::LabelOffsets, blame)?,
+            label_entries: view(bytes, sections, Kind::LabelEntries, blame)?,
+            label_parents: view(bytes, sections, Kind::LabelParents, blame)?,
+        })
+    }
 }
 
 /// Offsets start at 0, never decrease and end at the number of targets.
@@ -459,8 +541,9 @@ fn check_offsets(off: &[u64], m: usize) -> Result<(), String> {
     Ok(())
 }
 
-/// The checks that always run: offsets and a maximum over both CSRs (sequential,
-/// vectorised) and O(n + SCCs + WCCs) for the component tables. Returns the largest SCC's size.
+/// Step 10, the checks that always run: offsets and a maximum over both CSRs
+/// (sequential, vectorised) and O(n + SCCs + WCCs) for the component tables. Returns the
+/// largest SCC's size.
 ///
 /// What it guarantees: every index any accessor or search will use is in range (no
 /// panic, no out-of-bounds view, no endless loop); component tables agree with the
@@ -640,11 +723,11 @@ fn check_targets(off: &[u64], tgt: &[u32], n: usize) -> Result<(), String> {
     ))
 }
 
-/// The derived sections agree with the edges, in one O(m) pass over the forward lists:
-/// forward lists strictly increase without self-loops, the reverse lists are exactly
-/// their transpose (so a backward search walks only real edges, and they are sorted
-/// too), and every edge stays inside one WCC, never decreases the SCC id and respects
-/// the interval labels (so every refutation the index makes is sound). Needs
+/// Step 11: the derived sections agree with the edges, in one O(m) pass over the forward
+/// lists: forward lists strictly increase without self-loops, the reverse lists are
+/// exactly their transpose (so a backward search walks only real edges, and they are
+/// sorted too), and every edge stays inside one WCC, never decreases the SCC id and
+/// respects the interval labels (so every refutation the index makes is sound). Needs
 /// `check_structure` to have passed.
 fn check_consistency(
     v: &Views,
