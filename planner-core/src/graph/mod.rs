@@ -10,13 +10,14 @@
 //! * [`reach`]: the reachability index over that DAG: interval labels for every SCC
 //!   and transitive-closure bitsets ([`Closure`]) per WCC, within a byte budget.
 //!
-//! Every function takes input the graph file's writer has validated (ids below `n`,
-//! edges sorted); `crate::graph_file` turns their output into sections.
+//! Every function takes input that `crate::graph_file` has checked (ids below `n`,
+//! edges sorted) and turns their output into sections. The unit tests (`tests`) compare
+//! each algorithm with the brute-force references in `reference`.
 
-pub(crate) mod components;
-pub(crate) mod condensation;
-pub(crate) mod csr;
-pub(crate) mod reach;
+mod components;
+mod condensation;
+mod csr;
+mod reach;
 
 #[cfg(test)]
 pub(crate) mod reference;

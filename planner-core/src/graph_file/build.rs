@@ -34,9 +34,10 @@ pub struct WriteOptions {
     /// are given bitsets in id order while they fit, the others fall back to interval
     /// labels plus the (pruned) search itself. Default [`DEFAULT_CLOSURE_BUDGET`].
     pub closure_budget_bytes: u64,
-    /// Most bytes the distance labels ([`crate::labels`]) may take, 8 per entry; `0`
-    /// writes none. Labels that outgrow it are dropped whole (the file then has none,
-    /// and plans are found by search), never cut. Default [`DEFAULT_LABEL_BUDGET`].
+    /// Most bytes the distance labels ([`crate::labels`]) may take, [`BYTES_PER_ENTRY`]
+    /// per entry; `0` writes none. Labels that outgrow it are dropped whole (the file
+    /// then has none, and plans are found by search), never cut. Default
+    /// [`DEFAULT_LABEL_BUDGET`].
     pub label_budget_bytes: u64,
 }
 
@@ -296,6 +297,8 @@ fn distance_labels(
     built
 }
 
+/// What is wrong with `data`, if anything, for [`write_graph_with`]'s preconditions; the
+/// algorithms index by these ids, so they must not run on anything else.
 fn check_input(data: &GraphData) -> Result<(), String> {
     let n = data.configs.len();
     if n >= u32::MAX as usize {

@@ -10,7 +10,7 @@ use super::GraphMeta;
 use crate::graph;
 use bytemuck::{Pod, Zeroable};
 use schemas::ConfigRecord;
-use std::mem::size_of;
+use std::mem::{offset_of, size_of};
 use std::ops::Range;
 use xxhash_rust::xxh3::xxh3_64;
 
@@ -54,6 +54,32 @@ pub(crate) const META_LIMIT: usize = 256 << 20;
 
 const _: () = assert!(size_of::<RawHeader>() == HEADER_LEN);
 const _: () = assert!(size_of::<RawEntry>() == ENTRY_LEN);
+// Field offsets of the header and of a table entry, as the format document's tables
+// give them.
+const _: () = assert!(
+    offset_of!(RawHeader, magic) == 0
+        && offset_of!(RawHeader, byte_order) == 8
+        && offset_of!(RawHeader, version) == 12
+        && offset_of!(RawHeader, header_len) == 16
+        && offset_of!(RawHeader, section_count) == 20
+        && offset_of!(RawHeader, header_checksum) == HEADER_CHECKSUM_AT.start
+        && HEADER_CHECKSUM_AT.end - HEADER_CHECKSUM_AT.start == 8
+        && offset_of!(RawHeader, graph_hash) == 32
+        && offset_of!(RawHeader, n) == 40
+        && offset_of!(RawHeader, m) == 48
+        && offset_of!(RawHeader, num_sccs) == 56
+        && offset_of!(RawHeader, num_wccs) == 64
+        && offset_of!(RawHeader, record_size) == 72
+        && offset_of!(RawHeader, flags) == 76
+        && offset_of!(RawHeader, reserved) == 80
+);
+const _: () = assert!(
+    offset_of!(RawEntry, kind) == 0
+        && offset_of!(RawEntry, flags) == 4
+        && offset_of!(RawEntry, offset) == 8
+        && offset_of!(RawEntry, length) == 16
+        && offset_of!(RawEntry, checksum) == 24
+);
 const _: () = assert!(TABLE_END == 576);
 const _: () = assert!(size_of::<ConfigRecord>() == RECORD_LEN);
 const _: () = assert!(size_of::<SccInfo>() == COMPONENT_RECORD_LEN);

@@ -10,6 +10,7 @@ use std::path::Path;
 
 pub(crate) use crate::graph::reference::{reach_matrix, weak_matrix};
 
+/// A small gripper with every field set.
 pub(crate) fn gripper() -> Gripper {
     Gripper {
         grid: [5, 5],
@@ -25,6 +26,7 @@ pub(crate) fn gripper() -> Gripper {
     }
 }
 
+/// The metadata every test graph carries: a tetrahedron and [`gripper`].
 pub(crate) fn meta() -> GraphMeta {
     GraphMeta {
         object: ObjectMeta {

@@ -199,6 +199,7 @@ struct TempFile {
 }
 
 impl TempFile {
+    /// A new, empty `.<name>.<pid>.<counter>.tmp` next to `dest`.
     fn create(dest: &Path) -> Result<TempFile, GraphFileError> {
         static COUNTER: AtomicU64 = AtomicU64::new(0);
         let name = dest
@@ -233,6 +234,7 @@ impl TempFile {
         })
     }
 
+    /// Closes the file, renames it over `dest` and syncs the directory.
     fn persist(mut self, dest: &Path) -> Result<(), GraphFileError> {
         self.file = None;
         fs::rename(&self.path, dest).map_err(|source| GraphFileError::Io {
@@ -255,6 +257,7 @@ impl Drop for TempFile {
     }
 }
 
+/// The directory `path` is in (`.` for a bare file name).
 fn parent_dir(path: &Path) -> PathBuf {
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
