@@ -180,7 +180,7 @@ impl Polyhedron {
     /// (`assets/tetrahedron.obj`).
     pub fn bundled() -> Polyhedron {
         Polyhedron::from_obj_str(
-            include_str!("../../assets/tetrahedron.obj"),
+            include_str!("../../../assets/tetrahedron.obj"),
             "assets/tetrahedron.obj",
         )
         .expect("the bundled tetrahedron is a valid convex mesh (checked by the tests)")
