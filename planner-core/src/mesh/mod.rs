@@ -13,88 +13,27 @@ use std::path::Path;
 
 use nalgebra::{Point3, Vector3};
 
+mod error;
+mod obj;
+mod off;
+mod soup;
+mod stl;
+mod text;
+
+#[cfg(test)]
+mod tests;
+
+pub use error::MeshError;
+
+use error::{fmt_point, keep_worst, Labels, Violation};
+use soup::PolygonSoup;
+use stl::StlFacets;
+
 /// τ = `RELATIVE_TOLERANCE` × size (`model.md`, "Tolerances").
 const RELATIVE_TOLERANCE: f64 = 1e-9;
 
 /// Coplanar neighbours merge when their normals agree within this angle (radians).
 const ANGLE_TOLERANCE: f64 = 1e-9;
-
-/// Why a mesh was refused. Every message starts with the file (or source) name and names
-/// the offending line, polygon, vertex or edge, numbered as in the file (1-based for OBJ
-/// and STL facets, 0-based for OFF and [`Polyhedron::from_polygons`]).
-#[derive(thiserror::Error, Debug)]
-pub enum MeshError {
-    /// The file could not be read.
-    #[error("{file}: cannot read the mesh: {source}")]
-    Io {
-        /// The file.
-        file: String,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// A line of the file does not follow its format.
-    #[error("{file}:{line}: {what}")]
-    Parse {
-        /// The file.
-        file: String,
-        /// The line (1-based).
-        line: usize,
-        /// What is wrong with it.
-        what: String,
-    },
-    /// The file's extension names no supported format.
-    #[error("{file}: unsupported mesh format `{extension}` (expected .obj, .stl or .off)")]
-    UnsupportedExtension {
-        /// The file.
-        file: String,
-        /// The extension found (empty when there is none).
-        extension: String,
-    },
-    /// The mesh does not bound a solid: coincident vertices, a zero-area or self-repeating
-    /// polygon, too few vertices, an unused vertex, a flat surface.
-    #[error("{file}: degenerate mesh: {what}")]
-    Degenerate {
-        /// The file.
-        file: String,
-        /// What is degenerate, and where.
-        what: String,
-    },
-    /// An undirected edge is not used by exactly two triangles.
-    #[error(
-        "{file}: mesh is not closed: edge {a}-{b} {at} is used by {count} triangle(s) \
-         ({used_by}); a closed surface uses every edge exactly twice"
-    )]
-    NotClosed {
-        /// The file.
-        file: String,
-        /// The edge's first vertex, numbered as in the file.
-        a: usize,
-        /// The edge's second vertex, numbered as in the file.
-        b: usize,
-        /// How many triangles use the edge.
-        count: usize,
-        /// The edge's end points.
-        at: String,
-        /// The polygons whose triangles use it.
-        used_by: String,
-    },
-    /// A vertex lies more than τ outside a face plane (or makes a face a non-convex
-    /// polygon).
-    #[error("{file}: mesh is not convex: vertex {vertex} {what} (tolerance τ = {tolerance:e})")]
-    NotConvex {
-        /// The file.
-        file: String,
-        /// The vertex, numbered as in the file.
-        vertex: usize,
-        /// How far beyond the face plane (or the polygon's chord) it lies.
-        distance: f64,
-        /// τ.
-        tolerance: f64,
-        /// Where the vertex is, and which plane or face it violates.
-        what: String,
-    },
-}
 
 /// A face of a polyhedron: a maximal planar convex polygon of its surface.
 #[derive(Clone, Debug, PartialEq)]
@@ -204,7 +143,7 @@ impl Polyhedron {
         if extension == "stl" {
             return Polyhedron::from_stl_bytes(&bytes, &file);
         }
-        let text = utf8(&bytes, &file)?;
+        let text = text::utf8(&bytes, &file)?;
         if extension == "obj" {
             Polyhedron::from_obj_str(text, &file)
         } else {
@@ -217,237 +156,14 @@ impl Polyhedron {
     /// `vn`, `vt`, `vp`, `o`, `g`, `s`, `usemtl`, `mtllib` and comments are ignored, any
     /// other statement is refused. `source` names the text in error messages.
     pub fn from_obj_str(text: &str, source: &str) -> Result<Polyhedron, MeshError> {
-        let parse = |line: usize, what: String| MeshError::Parse {
-            file: source.to_string(),
-            line,
-            what,
-        };
-        let mut vertices = Vec::new();
-        let mut polygons = Vec::new();
-        let mut lines = Vec::new();
-        for (k, raw) in text.lines().enumerate() {
-            let line = k + 1;
-            let content = raw.split('#').next().unwrap_or("");
-            let mut tokens = content.split_whitespace();
-            let Some(keyword) = tokens.next() else {
-                continue;
-            };
-            match keyword {
-                "v" => {
-                    let values = numbers(tokens).map_err(|t| {
-                        parse(line, format!("vertex coordinate `{t}` is not a number"))
-                    })?;
-                    // Beyond x y z, OBJ allows a weight or a colour; neither matters here.
-                    if !(3..=7).contains(&values.len()) {
-                        return Err(parse(
-                            line,
-                            format!("a vertex needs 3 coordinates, found {}", values.len()),
-                        ));
-                    }
-                    if !values.iter().all(|c| c.is_finite()) {
-                        return Err(parse(line, "non-finite vertex coordinate".to_string()));
-                    }
-                    vertices.push(Point3::new(values[0], values[1], values[2]));
-                }
-                "f" => {
-                    let mut polygon = Vec::new();
-                    for token in tokens {
-                        let index_text = token.split('/').next().unwrap_or("");
-                        let index: i64 = index_text.parse().map_err(|_| {
-                            parse(line, format!("`{token}` is not a vertex reference"))
-                        })?;
-                        let resolved = if index > 0 {
-                            // Checked against the final vertex count below: OBJ lets a face
-                            // refer to vertices written after it.
-                            (index - 1) as usize
-                        } else if index < 0 {
-                            let back = index.unsigned_abs() as usize;
-                            if back > vertices.len() {
-                                return Err(parse(
-                                    line,
-                                    format!(
-                                        "relative vertex index {index} is out of range: only {} \
-                                         vertices precede it",
-                                        vertices.len()
-                                    ),
-                                ));
-                            }
-                            vertices.len() - back
-                        } else {
-                            return Err(parse(
-                                line,
-                                "vertex index 0 is out of range: OBJ indices start at 1"
-                                    .to_string(),
-                            ));
-                        };
-                        polygon.push(resolved);
-                    }
-                    if polygon.len() < 3 {
-                        return Err(parse(
-                            line,
-                            format!("a face needs at least 3 vertices, found {}", polygon.len()),
-                        ));
-                    }
-                    polygons.push(polygon);
-                    lines.push(line);
-                }
-                "vn" | "vt" | "vp" | "o" | "g" | "s" | "usemtl" | "mtllib" => {}
-                other => return Err(parse(line, format!("unknown OBJ statement `{other}`"))),
-            }
-        }
-        for (polygon, &line) in polygons.iter().zip(&lines) {
-            if let Some(&v) = polygon.iter().find(|&&v| v >= vertices.len()) {
-                return Err(parse(
-                    line,
-                    format!(
-                        "vertex index {} is out of range: the file has {} vertices",
-                        v + 1,
-                        vertices.len()
-                    ),
-                ));
-            }
-        }
-        let labels = Labels {
-            file: source.to_string(),
-            vertex_base: 1,
-            polygon_word: "face",
-            polygon_base: 1,
-            polygon_lines: Some(lines),
-        };
-        build(vertices, polygons, &labels)
+        build(obj::parse(text, source)?)
     }
 
     /// Builds the polyhedron from OFF text (`OFF` header, counts, vertex lines, face lines
     /// `k i1 .. ik` with 0-based indices; `#` comments). `source` names the text in error
     /// messages.
     pub fn from_off_str(text: &str, source: &str) -> Result<Polyhedron, MeshError> {
-        let parse = |line: usize, what: String| MeshError::Parse {
-            file: source.to_string(),
-            line,
-            what,
-        };
-        let last_line = text.lines().count().max(1);
-        let eof = |what: String| parse(last_line, format!("unexpected end of file: {what}"));
-        let mut lines = text.lines().enumerate().filter_map(|(k, raw)| {
-            let content = raw.split('#').next().unwrap_or("").trim();
-            (!content.is_empty()).then_some((k + 1, content))
-        });
-
-        let (line, header) = lines
-            .next()
-            .ok_or_else(|| eof("expected the `OFF` header".to_string()))?;
-        let mut tokens = header.split_whitespace();
-        match tokens.next() {
-            Some("OFF") => {}
-            Some(other) => {
-                return Err(parse(
-                    line,
-                    format!("expected the `OFF` header, found `{other}`"),
-                ))
-            }
-            None => return Err(parse(line, "expected the `OFF` header".to_string())),
-        }
-        let rest: Vec<&str> = tokens.collect();
-        let (count_line, counts) = if rest.is_empty() {
-            let (l, c) = lines
-                .next()
-                .ok_or_else(|| eof("expected the vertex, face and edge counts".to_string()))?;
-            (l, c.split_whitespace().collect())
-        } else {
-            (line, rest)
-        };
-        let counts: Vec<usize> = counts
-            .iter()
-            .map(|t| t.parse::<usize>())
-            .collect::<Result<_, _>>()
-            .ok()
-            .filter(|c: &Vec<usize>| (2..=3).contains(&c.len()))
-            .ok_or_else(|| {
-                parse(
-                    count_line,
-                    format!(
-                        "expected the counts `vertices faces edges`, found `{}`",
-                        counts.join(" ")
-                    ),
-                )
-            })?;
-        let (vertex_count, face_count) = (counts[0], counts[1]);
-
-        let mut vertices = Vec::new();
-        for i in 0..vertex_count {
-            let (l, content) = lines
-                .next()
-                .ok_or_else(|| eof(format!("expected {vertex_count} vertices, found {i}")))?;
-            let values = numbers(content.split_whitespace())
-                .map_err(|t| parse(l, format!("vertex coordinate `{t}` is not a number")))?;
-            if values.len() < 3 {
-                return Err(parse(
-                    l,
-                    format!("a vertex needs 3 coordinates, found {}", values.len()),
-                ));
-            }
-            if !values[..3].iter().all(|c| c.is_finite()) {
-                return Err(parse(l, "non-finite vertex coordinate".to_string()));
-            }
-            vertices.push(Point3::new(values[0], values[1], values[2]));
-        }
-
-        let mut polygons = Vec::new();
-        let mut polygon_lines = Vec::new();
-        for j in 0..face_count {
-            let (l, content) = lines
-                .next()
-                .ok_or_else(|| eof(format!("expected {face_count} faces, found {j}")))?;
-            let tokens: Vec<&str> = content.split_whitespace().collect();
-            let k: usize = tokens[0]
-                .parse()
-                .map_err(|_| parse(l, format!("`{}` is not a vertex count", tokens[0])))?;
-            if k < 3 {
-                return Err(parse(
-                    l,
-                    format!("a face needs at least 3 vertices, found {k}"),
-                ));
-            }
-            if tokens.len() < 1 + k {
-                return Err(parse(
-                    l,
-                    format!("the face lists {} of its {k} vertices", tokens.len() - 1),
-                ));
-            }
-            // Tokens after the k indices are an optional colour.
-            let mut polygon = Vec::with_capacity(k);
-            for t in &tokens[1..=k] {
-                let v: usize = t
-                    .parse()
-                    .map_err(|_| parse(l, format!("`{t}` is not a vertex index")))?;
-                if v >= vertex_count {
-                    return Err(parse(
-                        l,
-                        format!(
-                            "vertex index {v} is out of range: the file has {vertex_count} \
-                             vertices (numbered from 0)"
-                        ),
-                    ));
-                }
-                polygon.push(v);
-            }
-            polygons.push(polygon);
-            polygon_lines.push(l);
-        }
-        if let Some((l, content)) = lines.next() {
-            return Err(parse(
-                l,
-                format!("unexpected `{content}` after the last face"),
-            ));
-        }
-        let labels = Labels {
-            file: source.to_string(),
-            vertex_base: 0,
-            polygon_word: "face",
-            polygon_base: 0,
-            polygon_lines: Some(polygon_lines),
-        };
-        build(vertices, polygons, &labels)
+        build(off::parse(text, source)?)
     }
 
     /// Builds the polyhedron from STL data, binary or ASCII (told apart by the binary
@@ -456,73 +172,7 @@ impl Polyhedron {
     /// numbered from 1 in order of first appearance. `source` names the data in error
     /// messages.
     pub fn from_stl_bytes(bytes: &[u8], source: &str) -> Result<Polyhedron, MeshError> {
-        let (facets, facet_lines) = if is_binary_stl(bytes) {
-            (read_binary_stl(bytes, source)?, None)
-        } else if !bytes.trim_ascii_start().starts_with(b"solid") {
-            let what = if bytes.len() >= 84 {
-                let count = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]);
-                format!(
-                    "neither ASCII STL (which starts with `solid`) nor binary STL (the file \
-                     has {} bytes, a binary STL of {count} facets has {})",
-                    bytes.len(),
-                    84 + 50 * u64::from(count)
-                )
-            } else {
-                format!(
-                    "neither ASCII STL (which starts with `solid`) nor binary STL (the file \
-                     has {} bytes, shorter than the 84-byte binary header)",
-                    bytes.len()
-                )
-            };
-            return Err(MeshError::Parse {
-                file: source.to_string(),
-                line: 1,
-                what,
-            });
-        } else {
-            let text = utf8(bytes, source)?;
-            let (facets, lines) = read_ascii_stl(text, source)?;
-            (facets, Some(lines))
-        };
-        let labels = Labels {
-            file: source.to_string(),
-            vertex_base: 1,
-            polygon_word: "facet",
-            polygon_base: 1,
-            polygon_lines: facet_lines,
-        };
-        let corners: Vec<Point3<f64>> = facets.iter().flatten().copied().collect();
-        if corners.is_empty() {
-            return Err(labels.degenerate("the file has no facets".to_string()));
-        }
-        let (lo, hi) = bounding_box(&corners);
-        let tolerance = RELATIVE_TOLERANCE * (hi - lo).norm();
-        if !(tolerance > 0.0 && tolerance.is_finite()) {
-            return Err(labels.degenerate(format!(
-                "the corners span no volume (bounding box {} - {})",
-                fmt_point(&lo),
-                fmt_point(&hi)
-            )));
-        }
-        let mut vertices: Vec<Point3<f64>> = Vec::new();
-        let mut grid = PointGrid::new(lo, tolerance);
-        let mut polygons = Vec::with_capacity(facets.len());
-        for facet in &facets {
-            let mut polygon = Vec::with_capacity(facet.len());
-            for p in facet {
-                let v = match grid.find(&vertices, p, tolerance) {
-                    Some(v) => v,
-                    None => {
-                        vertices.push(*p);
-                        grid.insert(vertices.len() - 1, p);
-                        vertices.len() - 1
-                    }
-                };
-                polygon.push(v);
-            }
-            polygons.push(polygon);
-        }
-        build(vertices, polygons, &labels)
+        build(weld_facets(stl::parse(bytes, source)?)?)
     }
 
     /// Builds the polyhedron from vertices and polygons (0-based indices into `vertices`,
@@ -534,53 +184,61 @@ impl Polyhedron {
         polygons: Vec<Vec<usize>>,
         source: &str,
     ) -> Result<Polyhedron, MeshError> {
-        let labels = Labels {
-            file: source.to_string(),
-            vertex_base: 0,
-            polygon_word: "polygon",
-            polygon_base: 0,
-            polygon_lines: None,
-        };
-        build(vertices, polygons, &labels)
+        build(PolygonSoup {
+            vertices,
+            polygons,
+            labels: Labels {
+                file: source.to_string(),
+                vertex_base: 0,
+                polygon_word: "polygon",
+                polygon_base: 0,
+                polygon_lines: None,
+            },
+        })
     }
 }
 
-/// How the input names its vertices and polygons, so that messages point into the file.
-struct Labels {
-    file: String,
-    vertex_base: usize,
-    polygon_word: &'static str,
-    polygon_base: usize,
-    polygon_lines: Option<Vec<usize>>,
-}
-
-impl Labels {
-    fn vertex_number(&self, v: usize) -> usize {
-        v + self.vertex_base
+/// Welds STL corners within τ of an earlier one into that vertex, numbering the vertices in
+/// order of first appearance. Guarantees an indexed soup whose polygons are the facets in
+/// file order. τ comes from the corners' bounding box, there being no vertices yet.
+fn weld_facets(stl: StlFacets) -> Result<PolygonSoup, MeshError> {
+    let StlFacets { facets, labels } = stl;
+    let corners: Vec<Point3<f64>> = facets.iter().flatten().copied().collect();
+    if corners.is_empty() {
+        return Err(labels.degenerate("the file has no facets".to_string()));
     }
-
-    fn vertex(&self, v: usize, vertices: &[Point3<f64>]) -> String {
-        format!(
-            "vertex {} {}",
-            self.vertex_number(v),
-            fmt_point(&vertices[v])
-        )
+    let (lo, hi) = bounding_box(&corners);
+    let tolerance = RELATIVE_TOLERANCE * (hi - lo).norm();
+    if !(tolerance > 0.0 && tolerance.is_finite()) {
+        return Err(labels.degenerate(format!(
+            "the corners span no volume (bounding box {} - {})",
+            fmt_point(&lo),
+            fmt_point(&hi)
+        )));
     }
-
-    fn polygon(&self, j: usize) -> String {
-        let name = format!("{} {}", self.polygon_word, j + self.polygon_base);
-        match self.polygon_lines.as_ref().and_then(|lines| lines.get(j)) {
-            Some(line) => format!("{name} (line {line})"),
-            None => name,
+    let mut vertices: Vec<Point3<f64>> = Vec::new();
+    let mut grid = PointGrid::new(lo, tolerance);
+    let mut polygons = Vec::with_capacity(facets.len());
+    for facet in &facets {
+        let mut polygon = Vec::with_capacity(facet.len());
+        for p in facet {
+            let v = match grid.find(&vertices, p, tolerance) {
+                Some(v) => v,
+                None => {
+                    vertices.push(*p);
+                    grid.insert(vertices.len() - 1, p);
+                    vertices.len() - 1
+                }
+            };
+            polygon.push(v);
         }
+        polygons.push(polygon);
     }
-
-    fn degenerate(&self, what: String) -> MeshError {
-        MeshError::Degenerate {
-            file: self.file.clone(),
-            what,
-        }
-    }
+    Ok(PolygonSoup {
+        vertices,
+        polygons,
+        labels,
+    })
 }
 
 /// One triangle of the fan-triangulated input, oriented outward.
@@ -619,38 +277,14 @@ impl Triangle {
     }
 }
 
-/// The worst violation of a convexity condition found so far.
-struct Violation {
-    vertex: usize,
-    distance: f64,
-    what: String,
-}
-
-fn keep_worst(worst: &mut Option<Violation>, candidate: Violation) {
-    if worst
-        .as_ref()
-        .is_none_or(|w| candidate.distance > w.distance)
-    {
-        *worst = Some(candidate);
-    }
-}
-
-fn not_convex(labels: &Labels, tolerance: f64, v: Violation) -> MeshError {
-    MeshError::NotConvex {
-        file: labels.file.clone(),
-        vertex: labels.vertex_number(v.vertex),
-        distance: v.distance,
-        tolerance,
-        what: v.what,
-    }
-}
-
 /// The common core of the loaders: checks, triangulates, orients, merges.
-fn build(
-    vertices: Vec<Point3<f64>>,
-    polygons: Vec<Vec<usize>>,
-    labels: &Labels,
-) -> Result<Polyhedron, MeshError> {
+fn build(soup: PolygonSoup) -> Result<Polyhedron, MeshError> {
+    let PolygonSoup {
+        vertices,
+        polygons,
+        labels,
+    } = soup;
+    let labels = &labels;
     let n = vertices.len();
     if let Some(i) = vertices
         .iter()
@@ -831,7 +465,7 @@ fn build(
             }
         }
         return Err(match worst {
-            Some(v) => not_convex(labels, tolerance, v),
+            Some(v) => labels.not_convex(tolerance, v),
             None => labels.degenerate(format!(
                 "both triangles of edge {}-{} run the same way round it: the surface folds \
                  onto itself",
@@ -867,7 +501,7 @@ fn build(
         }
     }
     if let Some(v) = worst {
-        return Err(not_convex(labels, tolerance, v));
+        return Err(labels.not_convex(tolerance, v));
     }
 
     // Merge coplanar neighbours.
@@ -896,10 +530,7 @@ fn build(
 
     let mut faces = Vec::with_capacity(groups.len());
     for (f, group) in groups.iter().enumerate() {
-        let name = format!(
-            "merged face {f} (from {})",
-            labels.polygon(triangles[group[0]].polygon)
-        );
+        let name = labels.merged_face(f, triangles[group[0]].polygon);
         let reference = triangles[group[0]].normal;
         let mut loop_ = boundary_loop(group, &triangles, labels, &vertices)
             .map_err(|what| labels.degenerate(format!("{name} {what}")))?;
@@ -928,8 +559,7 @@ fn build(
             let (p, v, q) = (loop_[(i + k - 1) % k], loop_[i], loop_[(i + 1) % k]);
             let height = turn(&vertices[p], &vertices[v], &vertices[q], &reference);
             if height < -tolerance {
-                return Err(not_convex(
-                    labels,
+                return Err(labels.not_convex(
                     tolerance,
                     Violation {
                         vertex: v,
@@ -981,9 +611,9 @@ fn build(
                         vertex: v,
                         distance,
                         what: format!(
-                            "{} lies {distance} outside the plane of merged face {f} (from {})",
+                            "{} lies {distance} outside the plane of {}",
                             fmt_point(p),
-                            labels.polygon(triangles[groups[f][0]].polygon)
+                            labels.merged_face(f, triangles[groups[f][0]].polygon)
                         ),
                     },
                 );
@@ -991,7 +621,7 @@ fn build(
         }
     }
     if let Some(v) = worst {
-        return Err(not_convex(labels, tolerance, v));
+        return Err(labels.not_convex(tolerance, v));
     }
 
     // The merged faces must tile a sphere: each loop edge shared by exactly two faces and
@@ -1230,169 +860,3 @@ fn bounding_box(points: &[Point3<f64>]) -> (Point3<f64>, Point3<f64>) {
     }
     (lo, hi)
 }
-
-fn fmt_point(p: &Point3<f64>) -> String {
-    format!("({}, {}, {})", p.x, p.y, p.z)
-}
-
-/// Parses every token as a number; the error is the first token that is not one.
-fn numbers<'a>(tokens: impl Iterator<Item = &'a str>) -> Result<Vec<f64>, &'a str> {
-    tokens.map(|t| t.parse::<f64>().map_err(|_| t)).collect()
-}
-
-/// The text of a mesh file, or a parse error at the line where it stops being UTF-8.
-fn utf8<'a>(bytes: &'a [u8], file: &str) -> Result<&'a str, MeshError> {
-    std::str::from_utf8(bytes).map_err(|e| MeshError::Parse {
-        file: file.to_string(),
-        line: 1 + bytes[..e.valid_up_to()]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count(),
-        what: "the file is not text (invalid UTF-8)".to_string(),
-    })
-}
-
-/// A binary STL is an 80-byte header, a facet count and 50 bytes per facet; only the exact
-/// size tells it apart from ASCII.
-fn is_binary_stl(bytes: &[u8]) -> bool {
-    if bytes.len() < 84 {
-        return false;
-    }
-    let count = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
-    count
-        .checked_mul(50)
-        .and_then(|b| b.checked_add(84))
-        .is_some_and(|expected| expected == bytes.len())
-}
-
-fn read_binary_stl(bytes: &[u8], file: &str) -> Result<Vec<Vec<Point3<f64>>>, MeshError> {
-    let f32_at = |chunk: &[u8], o: usize| {
-        f64::from(f32::from_le_bytes([
-            chunk[o],
-            chunk[o + 1],
-            chunk[o + 2],
-            chunk[o + 3],
-        ]))
-    };
-    let mut facets = Vec::new();
-    for (i, chunk) in bytes[84..].chunks_exact(50).enumerate() {
-        // Bytes 0..12 hold the facet normal, which is recomputed from the corners anyway.
-        let facet: Vec<Point3<f64>> = (0..3)
-            .map(|k| {
-                let o = 12 + 12 * k;
-                Point3::new(f32_at(chunk, o), f32_at(chunk, o + 4), f32_at(chunk, o + 8))
-            })
-            .collect();
-        if !facet.iter().all(|p| p.coords.iter().all(|c| c.is_finite())) {
-            return Err(MeshError::Degenerate {
-                file: file.to_string(),
-                what: format!("facet {} has a non-finite coordinate", i + 1),
-            });
-        }
-        facets.push(facet);
-    }
-    Ok(facets)
-}
-
-type Facets = (Vec<Vec<Point3<f64>>>, Vec<usize>);
-
-fn read_ascii_stl(text: &str, file: &str) -> Result<Facets, MeshError> {
-    #[derive(Clone, Copy, PartialEq)]
-    enum State {
-        Outside,
-        Solid,
-        Facet,
-        Loop,
-        EndLoop,
-    }
-    let parse = |line: usize, what: String| MeshError::Parse {
-        file: file.to_string(),
-        line,
-        what,
-    };
-    let mut state = State::Outside;
-    let mut solids = 0;
-    let mut facets = Vec::new();
-    let mut lines = Vec::new();
-    let mut current: Vec<Point3<f64>> = Vec::new();
-    let mut facet_line = 0;
-    let mut last_line = 1;
-    for (k, raw) in text.lines().enumerate() {
-        let line = k + 1;
-        last_line = line;
-        let mut tokens = raw.split_whitespace();
-        let Some(keyword) = tokens.next() else {
-            continue;
-        };
-        let keyword = keyword.to_ascii_lowercase();
-        match (state, keyword.as_str()) {
-            (State::Outside, "solid") => state = State::Solid,
-            (State::Solid, "endsolid") => {
-                solids += 1;
-                state = State::Outside;
-            }
-            (State::Solid, "facet") => {
-                current.clear();
-                facet_line = line;
-                state = State::Facet;
-            }
-            (State::Facet, "outer") => {
-                if !tokens
-                    .next()
-                    .is_some_and(|t| t.eq_ignore_ascii_case("loop"))
-                {
-                    return Err(parse(line, "expected `outer loop`".to_string()));
-                }
-                state = State::Loop;
-            }
-            (State::Loop, "vertex") => {
-                let values = numbers(tokens)
-                    .map_err(|t| parse(line, format!("vertex coordinate `{t}` is not a number")))?;
-                if values.len() != 3 {
-                    return Err(parse(
-                        line,
-                        format!("a vertex needs 3 coordinates, found {}", values.len()),
-                    ));
-                }
-                if !values.iter().all(|c| c.is_finite()) {
-                    return Err(parse(line, "non-finite vertex coordinate".to_string()));
-                }
-                current.push(Point3::new(values[0], values[1], values[2]));
-            }
-            (State::Loop, "endloop") => {
-                if current.len() < 3 {
-                    return Err(parse(
-                        line,
-                        format!("a facet needs at least 3 vertices, found {}", current.len()),
-                    ));
-                }
-                state = State::EndLoop;
-            }
-            (State::EndLoop, "endfacet") => {
-                facets.push(std::mem::take(&mut current));
-                lines.push(facet_line);
-                state = State::Solid;
-            }
-            (_, other) => {
-                let expected = match state {
-                    State::Outside => "`solid`",
-                    State::Solid => "`facet` or `endsolid`",
-                    State::Facet => "`outer loop`",
-                    State::Loop => "`vertex` or `endloop`",
-                    State::EndLoop => "`endfacet`",
-                };
-                return Err(parse(line, format!("expected {expected}, found `{other}`")));
-            }
-        }
-    }
-    if state != State::Outside || solids == 0 {
-        return Err(parse(
-            last_line,
-            "unexpected end of file: the solid is not closed by `endsolid`".to_string(),
-        ));
-    }
-    Ok((facets, lines))
-}
-
-#[cfg(test)]
-mod tests;
