@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Point3, Vector3};
 
-use super::{newell_normal, turn};
+use super::geometry::{newell_normal, turn};
 use super::{MeshError, Polyhedron};
 
 mod random;
