@@ -8,15 +8,14 @@ use std::path::PathBuf;
 #[derive(thiserror::Error, Debug)]
 pub enum GraphFileError {
     /// An operating-system call failed.
-    #[error("{}: {action}: {source}", path.display())]
+    #[error("{}: {action}: {error}", path.display())]
     Io {
         /// The file (or directory) concerned.
         path: PathBuf,
         /// What was being done ("cannot open", "cannot rename into place", ...).
         action: &'static str,
         /// The underlying error.
-        #[source]
-        source: io::Error,
+        error: io::Error,
     },
     /// The file does not start with [`MAGIC`](super::MAGIC): it is some other kind of file.
     #[error("{}: not a graph file (wrong magic bytes)", path.display())]

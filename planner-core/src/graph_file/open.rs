@@ -121,10 +121,10 @@ impl Graph {
     /// checked). Nothing is handed out before every check has passed.
     pub fn open_with(path: &Path, opts: &OpenOptions) -> Result<Graph, GraphFileError> {
         let io = |action: &'static str| {
-            move |source| GraphFileError::Io {
+            move |error| GraphFileError::Io {
                 path: path.to_path_buf(),
                 action,
-                source,
+                error,
             }
         };
         let file = File::open(path).map_err(io("cannot open"))?;

@@ -168,10 +168,10 @@ pub(crate) fn write_atomically(
     let tmp = TempFile::create(path)?;
     let io_err = |action: &'static str| {
         let p = tmp.path.clone();
-        move |source| GraphFileError::Io {
+        move |error| GraphFileError::Io {
             path: p,
             action,
-            source,
+            error,
         }
     };
     {
@@ -222,10 +222,10 @@ impl TempFile {
             .write(true)
             .create_new(true)
             .open(&path)
-            .map_err(|source| GraphFileError::Io {
+            .map_err(|error| GraphFileError::Io {
                 path: path.clone(),
                 action: "cannot create temporary file",
-                source,
+                error,
             })?;
         Ok(TempFile {
             path,
@@ -237,10 +237,10 @@ impl TempFile {
     /// Closes the file, renames it over `dest` and syncs the directory.
     fn persist(mut self, dest: &Path) -> Result<(), GraphFileError> {
         self.file = None;
-        fs::rename(&self.path, dest).map_err(|source| GraphFileError::Io {
+        fs::rename(&self.path, dest).map_err(|error| GraphFileError::Io {
             path: dest.to_path_buf(),
             action: "cannot rename the new graph into place",
-            source,
+            error,
         })?;
         self.persisted = true;
         sync_dir(&parent_dir(dest))
@@ -269,10 +269,10 @@ fn parent_dir(path: &Path) -> PathBuf {
 fn sync_dir(dir: &Path) -> Result<(), GraphFileError> {
     #[cfg(unix)]
     {
-        let io = |source| GraphFileError::Io {
+        let io = |error| GraphFileError::Io {
             path: dir.to_path_buf(),
             action: "cannot sync directory after rename",
-            source,
+            error,
         };
         File::open(dir).map_err(io)?.sync_all().map_err(io)?;
     }

@@ -1,7 +1,7 @@
 //! Convexity, checked twice: locally at every edge of the triangles, then globally against
 //! the merged faces; and the merged faces must bound one solid.
 
-use std::collections::{HashMap, HashSet};
+use std::collections::{BTreeMap, HashSet};
 
 use super::build::Mesh;
 use super::closure::Edge;
@@ -98,7 +98,8 @@ pub(super) fn check_convex(
 /// faces and V - E + F = 2. Anything else (e.g. two separate solids in one file) is
 /// refused.
 pub(super) fn check_one_solid(faces: &[Face], labels: &Labels) -> Result<(), MeshError> {
-    let mut loop_edges: HashMap<(usize, usize), usize> = HashMap::new();
+    // Ordered, so that the edge named in a refusal is the same on every run.
+    let mut loop_edges: BTreeMap<(usize, usize), usize> = BTreeMap::new();
     for face in faces {
         let k = face.loop_.len();
         for i in 0..k {

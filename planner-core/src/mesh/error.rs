@@ -11,13 +11,12 @@ use nalgebra::Point3;
 #[derive(thiserror::Error, Debug)]
 pub enum MeshError {
     /// The file could not be read.
-    #[error("{file}: cannot read the mesh: {source}")]
+    #[error("{file}: cannot read the mesh: {error}")]
     Io {
         /// The file.
         file: String,
         /// The underlying error.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A line of the file does not follow its format.
     #[error("{file}:{line}: {what}")]

@@ -1,7 +1,7 @@
 //! Each group of coplanar triangles becomes a face: its boundary as one loop, without
 //! collinear vertices, a convex polygon, and its plane.
 
-use std::collections::{HashMap, HashSet};
+use std::collections::{BTreeMap, BTreeSet};
 
 use super::build::Mesh;
 use super::error::{fmt_point, Violation};
@@ -112,9 +112,10 @@ fn boundary_loop(
     let Mesh {
         vertices, labels, ..
     } = *mesh;
-    let directed: HashSet<(usize, usize)> =
+    // Ordered, so that the vertex named in a refusal is the same on every run.
+    let directed: BTreeSet<(usize, usize)> =
         group.iter().flat_map(|&t| triangles[t].edges()).collect();
-    let mut next: HashMap<usize, usize> = HashMap::new();
+    let mut next: BTreeMap<usize, usize> = BTreeMap::new();
     for &(a, b) in &directed {
         if !directed.contains(&(b, a)) && next.insert(a, b).is_some() {
             return Err(format!("touches itself at {}", labels.vertex(a, vertices)));

@@ -178,9 +178,9 @@ impl Polyhedron {
         if !matches!(extension.as_str(), "obj" | "stl" | "off") {
             return Err(MeshError::UnsupportedExtension { file, extension });
         }
-        let bytes = std::fs::read(path).map_err(|source| MeshError::Io {
+        let bytes = std::fs::read(path).map_err(|error| MeshError::Io {
             file: file.clone(),
-            source,
+            error,
         })?;
         if extension == "stl" {
             return Polyhedron::from_stl_bytes(&bytes, &file);
