@@ -4,15 +4,15 @@
 //! The prototypes of an object are cheap (they do not grow with the grid); their
 //! placements, the edges between them and the file are what can exhaust a machine. Once
 //! the prototypes are known, the number of configurations is exact
-//! ([`crate::grasp::Prototypes::configurations`]), the number of edges is estimated by
-//! testing every pair of a random sample of configurations per base face with the edge
-//! rule itself, and the peak memory follows from both with the per-item costs below. A
+//! ([`crate::grasp::Prototypes::configurations`]), the number of edges is estimated from
+//! the exact out-degrees of a random sample of configurations per base face, and the peak memory follows from both with the per-item costs below. A
 //! build whose estimate passes its limit is refused before it allocates anything large.
 
-use crate::contact::BaseFrame;
+use crate::contact::{rot2, BaseFrame};
 use crate::dominance::{edge_site, is_edge, EdgeSite};
 use crate::grasp::{shift_range, Prototypes};
 use crate::Gripper;
+use nalgebra::Vector2;
 use rayon::prelude::*;
 use std::fmt;
 
@@ -25,9 +25,6 @@ pub const BYTES_PER_EDGE: u64 = 16;
 
 /// Memory a build takes whatever its size (the object, the prototypes, the threads).
 pub const BASE_BYTES: u64 = 32 << 20;
-
-/// Configurations sampled per base face for the edge estimate.
-const EDGE_SAMPLE: usize = 1500;
 
 /// What a build is expected to take.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -84,16 +81,19 @@ pub fn estimate(protos: &Prototypes, gripper: &Gripper, label_bytes: u64) -> Est
     }
 }
 
-/// The edges, from every pair of a sample of each base face's configurations: a sample
-/// pair is an edge as often as any pair of that base face is.
+/// The edges: the exact out-degree of a random sample of each base face's
+/// configurations, times the configurations.
+///
+/// For a source a and a target prototype, a -> (prototype, shift) is an edge exactly when
+/// the shift moves b's pins so that a's position lies in b's free triangle at θ_a
+/// (`dominance`'s key inequalities, linear in the shift): the triangle's bounding box
+/// gives the few shifts to test, and each is tested with the edge rule itself.
 fn estimate_edges(protos: &Prototypes, gripper: &Gripper) -> (u64, bool) {
     let nf = protos.frames.len();
-    // Per base face: (prototype, placements) and the face's total.
     let mut by_face: Vec<Vec<(usize, u64)>> = vec![Vec::new(); nf];
     for (i, p) in protos.prototypes.iter().enumerate() {
         let layer = &protos.layers[p.layer as usize];
-        let (q_lo, q_hi, r_lo, r_hi) = shift_range(&layer.offsets, gripper);
-        let n = (q_hi - q_lo + 1).max(0) as u64 * (r_hi - r_lo + 1).max(0) as u64;
+        let n = placements(protos, i, gripper).count() as u64;
         if n > 0 {
             by_face[layer.base_face].push((i, n));
         }
@@ -107,47 +107,159 @@ fn estimate_edges(protos: &Prototypes, gripper: &Gripper) -> (u64, bool) {
             continue;
         }
         let frame = &protos.frames[face];
-        let sites: Vec<EdgeSite> = if n as usize <= EDGE_SAMPLE {
+        let targets: Vec<Target> = members
+            .iter()
+            .map(|&(proto, _)| Target::new(protos, proto, frame, gripper))
+            .collect();
+        let sources: Vec<(usize, i32, i32)> = if n as usize <= DEGREE_SAMPLE {
             members
                 .iter()
                 .flat_map(|&(proto, _)| placements(protos, proto, gripper))
-                .map(|(q, r, proto)| site(protos, proto, q, r, frame, gripper))
+                .map(|(q, r, proto)| (proto, q, r))
                 .collect()
         } else {
             exact = false;
-            (0..EDGE_SAMPLE)
+            (0..DEGREE_SAMPLE)
                 .map(|_| {
                     // A placement drawn uniformly among the face's configurations.
                     let mut pick = rng.below(n);
-                    let &(proto, _) = members
-                        .iter()
-                        .find(|m| {
-                            if pick < m.1 {
-                                true
-                            } else {
-                                pick -= m.1;
-                                false
-                            }
-                        })
-                        .unwrap_or(&members[0]);
-                    let layer = &protos.layers[protos.prototypes[proto].layer as usize];
+                    let mut chosen = members[0].0;
+                    for &(proto, count) in members {
+                        if pick < count {
+                            chosen = proto;
+                            break;
+                        }
+                        pick -= count;
+                    }
+                    let layer = &protos.layers[protos.prototypes[chosen].layer as usize];
                     let (q_lo, _, r_lo, r_hi) = shift_range(&layer.offsets, gripper);
                     let rows = (r_hi - r_lo + 1) as u64;
-                    let q = q_lo + (pick / rows) as i32;
-                    let r = r_lo + (pick % rows) as i32;
-                    site(protos, proto, q, r, frame, gripper)
+                    (
+                        chosen,
+                        q_lo + (pick / rows) as i32,
+                        r_lo + (pick % rows) as i32,
+                    )
                 })
                 .collect()
         };
-        let s = sites.len();
-        let hits: u64 = (0..s)
-            .into_par_iter()
-            .map(|a| (0..s).filter(|&b| is_edge(&sites, a, b)).count() as u64)
+        let degrees: u64 = sources
+            .par_iter()
+            .map(|&(proto, q, r)| {
+                let a = site(protos, proto, q, r, frame, gripper);
+                targets
+                    .iter()
+                    .map(|t| t.edges_from(&a, (proto, q, r), protos, frame, gripper))
+                    .sum::<u64>()
+            })
             .sum();
-        let pairs = (s * (s - 1)) as f64;
-        total += hits as f64 / pairs * (n as f64) * (n as f64 - 1.0);
+        total += degrees as f64 / sources.len() as f64 * n as f64;
     }
     (total.round() as u64, exact)
+}
+
+/// Sources sampled per base face for the edge estimate (all of them when fewer).
+const DEGREE_SAMPLE: usize = 400;
+
+/// A target prototype of the edge estimate: its lines at its first placement.
+struct Target {
+    proto: usize,
+    site: EdgeSite,
+    q0: i32,
+    r0: i32,
+    range: (i32, i32, i32, i32),
+}
+
+impl Target {
+    fn new(protos: &Prototypes, proto: usize, frame: &BaseFrame, gripper: &Gripper) -> Target {
+        let layer = &protos.layers[protos.prototypes[proto].layer as usize];
+        let range = shift_range(&layer.offsets, gripper);
+        let (q0, r0) = (range.0, range.2);
+        Target {
+            proto,
+            site: site(protos, proto, q0, r0, frame, gripper),
+            q0,
+            r0,
+            range,
+        }
+    }
+
+    /// Edges from `a` (the configuration `key`) to this prototype's placements.
+    fn edges_from(
+        &self,
+        a: &EdgeSite,
+        key: (usize, i32, i32),
+        protos: &Prototypes,
+        frame: &BaseFrame,
+        gripper: &Gripper,
+    ) -> u64 {
+        let (c, s) = a.cos_sin;
+        // Shifting b by d moves each line's right-hand side by d · u_i: a -> b(d) needs
+        // d · u_i >= t_a · u_i - s_i(b) for i = 1, 2, 3.
+        let u = self.site.lines.map(|l| rot2(&l.horiz, c, s));
+        let k: [f64; 3] = std::array::from_fn(|i| {
+            a.t.dot(&u[i]) - self.site.lines[i].rhs(&u[i], self.site.usable)
+        });
+        let (q_lo, q_hi, r_lo, r_hi) = self.range;
+        let pitch = gripper.pitch;
+        let (dq, dr) = match bounding_box(&u, &k) {
+            Some([x0, x1, y0, y1]) => (
+                ((x0 / pitch).floor() as i64, (x1 / pitch).ceil() as i64),
+                ((y0 / pitch).floor() as i64, (y1 / pitch).ceil() as i64),
+            ),
+            // Unbounded (the normals do not surround the origin at this θ): every shift.
+            None => (
+                ((q_lo - self.q0) as i64, (q_hi - self.q0) as i64),
+                ((r_lo - self.r0) as i64, (r_hi - self.r0) as i64),
+            ),
+        };
+        let mut count = 0;
+        let q_from = (self.q0 as i64 + dq.0).max(q_lo as i64);
+        let q_to = (self.q0 as i64 + dq.1).min(q_hi as i64);
+        let r_from = (self.r0 as i64 + dr.0).max(r_lo as i64);
+        let r_to = (self.r0 as i64 + dr.1).min(r_hi as i64);
+        for q in q_from..=q_to {
+            for r in r_from..=r_to {
+                let (q, r) = (q as i32, r as i32);
+                if (self.proto, q, r) == key {
+                    continue;
+                }
+                let b = site(protos, self.proto, q, r, frame, gripper);
+                if is_edge(&[a.clone(), b], 0, 1) {
+                    count += 1;
+                }
+            }
+        }
+        count
+    }
+}
+
+/// The bounding box `[x_lo, x_hi, y_lo, y_hi]` of `{d : d · u_i >= k_i}` when it is a
+/// bounded triangle (empty: a box that holds no shift), `None` when it is unbounded.
+fn bounding_box(u: &[Vector2<f64>; 3], k: &[f64; 3]) -> Option<[f64; 4]> {
+    let cross = |a: &Vector2<f64>, b: &Vector2<f64>| a.x * b.y - a.y * b.x;
+    let c = [
+        cross(&u[0], &u[1]),
+        cross(&u[1], &u[2]),
+        cross(&u[2], &u[0]),
+    ];
+    // Bounded exactly when the three normals surround the origin.
+    if !(c.iter().all(|&x| x > 0.0) || c.iter().all(|&x| x < 0.0)) {
+        return None;
+    }
+    let mut bb = [
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for (i, j) in [(0, 1), (1, 2), (2, 0)] {
+        let det = cross(&u[i], &u[j]);
+        // d · u_i = k_i and d · u_j = k_j.
+        let x = (k[i] * u[j].y - k[j] * u[i].y) / det;
+        let y = (u[i].x * k[j] - u[j].x * k[i]) / det;
+        bb = [bb[0].min(x), bb[1].max(x), bb[2].min(y), bb[3].max(y)];
+    }
+    Some(bb)
 }
 
 fn placements(

@@ -170,6 +170,8 @@ pub fn dominance_edges(
     // The prefilter only skips pairs no test could pass; the slack covers the rounding of
     // acos near the range's ends.
     const SLACK: f64 = 1e-6;
+    // The bins take twice the slack: they only have to hold every pair the test below admits.
+    let by_angle = AngleBins::new(&groups, 2.0 * SLACK);
     let mut edges: Vec<(u32, u32)> = (0..groups.len())
         .into_par_iter()
         .flat_map_iter(|ga| {
@@ -177,7 +179,7 @@ pub fn dominance_edges(
             let mut out = Vec::new();
             let (mut pts, mut pt_ids) = (Vec::new(), Vec::new());
             let (mut tris, mut tri_ids) = (Vec::new(), Vec::new());
-            for lb in groups.iter().filter(|g| g.base_face == la.base_face) {
+            for lb in by_angle.around(la).iter().map(|&b| &groups[b as usize]) {
                 if la.members.is_empty()
                     || lb.members.is_empty()
                     || wrap(la.theta - lb.theta).abs() > lb.reach + SLACK
@@ -228,6 +230,62 @@ pub fn dominance_edges(
         .collect();
     edges.par_sort_unstable();
     edges
+}
+
+/// The layers of each base face by the angles their ranges of orientations cover, so
+/// that a source layer meets only the target layers whose range can contain its θ
+/// (instead of every layer of its base face).
+struct AngleBins {
+    /// `[base face][bin]`: the layers whose range, widened by the slack, meets the bin.
+    bins: Vec<Vec<Vec<u32>>>,
+}
+
+impl AngleBins {
+    const COUNT: usize = 512;
+
+    fn new(groups: &[LayerGroup], slack: f64) -> AngleBins {
+        use std::f64::consts::PI;
+        let faces = groups
+            .iter()
+            .map(|g| g.base_face as usize + 1)
+            .max()
+            .unwrap_or(0);
+        let mut bins = vec![vec![Vec::new(); Self::COUNT]; faces];
+        for (i, g) in groups.iter().enumerate() {
+            if g.members.is_empty() || g.reach < 0.0 {
+                continue;
+            }
+            let face = &mut bins[g.base_face as usize];
+            let r = g.reach + slack;
+            if r >= PI {
+                face.iter_mut().for_each(|b| b.push(i as u32));
+                continue;
+            }
+            let (first, last) = (Self::bin(g.theta - r), Self::bin(g.theta + r));
+            let mut b = first;
+            loop {
+                face[b].push(i as u32);
+                if b == last {
+                    break;
+                }
+                b = (b + 1) % Self::COUNT;
+            }
+        }
+        AngleBins { bins }
+    }
+
+    fn bin(angle: f64) -> usize {
+        use std::f64::consts::PI;
+        let a = wrap(angle);
+        (((a + PI) / (2.0 * PI) * Self::COUNT as f64) as usize).min(Self::COUNT - 1)
+    }
+
+    /// The layers whose range (with slack) may contain θ of `layer`, on its base face.
+    fn around(&self, layer: &LayerGroup) -> &[u32] {
+        self.bins
+            .get(layer.base_face as usize)
+            .map_or(&[], |face| &face[Self::bin(layer.theta)])
+    }
 }
 
 #[derive(Clone, Copy)]
