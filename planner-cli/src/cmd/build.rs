@@ -146,8 +146,27 @@ impl Progress for Bars {
     }
 }
 
+/// Ends the process on SIGINT or SIGTERM after removing the temporary file of a graph
+/// being written (the process exits without unwinding, so no `Drop` would).
+pub fn remove_temp_files_on_signal() -> Result<()> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM])
+        .context("cannot install signal handlers")?;
+    std::thread::Builder::new()
+        .name("signals".into())
+        .spawn(move || {
+            if let Some(sig) = signals.forever().next() {
+                planner_core::graph_file::remove_temp_files();
+                std::process::exit(128 + sig);
+            }
+        })
+        .context("cannot start the signal thread")?;
+    Ok(())
+}
+
 /// `planner build`.
 pub fn run_build(args: &BuildArgs) -> Result<()> {
+    remove_temp_files_on_signal()?;
     let (poly, osrc, grip, gsrc) = load_inputs(args.object.as_deref(), args.gripper.as_deref())?;
     let method = match args.method {
         Method::Dominance => EdgeMethod::Dominance,

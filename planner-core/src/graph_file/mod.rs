@@ -52,6 +52,7 @@ pub use build::{
 pub use error::GraphFileError;
 pub use format::{source_hash, FORMAT_VERSION, MAGIC, SECTION_ALIGN};
 pub use open::{Graph, OpenOptions};
+pub use write::remove_temp_files;
 
 /// The object as stored in a graph file: enough to re-check and to render.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -152,6 +152,64 @@ impl Graph {
         Graph::from_backing(path.to_path_buf(), Backing::Map(map), opts)
     }
 
+    /// Reads the graph file at `path` into memory of this process's own, then validates
+    /// it (see [`OpenOptions`]): a `Graph` that no later change to the file can affect.
+    ///
+    /// A mapped file that someone truncates makes the next read of a lost page a SIGBUS,
+    /// and one overwritten in place changes answers behind the validation; a long-lived
+    /// server must survive both (`cp other.graph served.graph` is an easy mistake), so it
+    /// pays one read of the file and its size in memory. The copy is anonymous memory
+    /// advised for huge pages, as the map would be.
+    pub fn load(path: &Path, opts: &OpenOptions) -> Result<Graph, GraphFileError> {
+        use std::io::Read;
+        let io = |action: &'static str| {
+            move |error| GraphFileError::Io {
+                path: path.to_path_buf(),
+                action,
+                error,
+            }
+        };
+        let mut file = File::open(path).map_err(io("cannot open"))?;
+        let md = file.metadata().map_err(io("cannot stat"))?;
+        if !md.is_file() {
+            return Err(io("cannot open")(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                "not a regular file",
+            )));
+        }
+        let len = usize::try_from(md.len()).map_err(|_| {
+            io("cannot read")(io::Error::new(
+                io::ErrorKind::InvalidData,
+                "larger than this machine's address space",
+            ))
+        })?;
+        if len == 0 {
+            // An empty anonymous map is refused by the kernel; the validation names it.
+            return Graph::from_bytes(&[], path, opts);
+        }
+        let mut copy = memmap2::MmapOptions::new()
+            .len(len)
+            .map_anon()
+            .map_err(io("cannot allocate memory for"))?;
+        #[cfg(target_os = "linux")]
+        let _ = copy.advise(memmap2::Advice::HugePage);
+        // Exactly the length seen at open: a file that grows meanwhile is cut, one that
+        // shrinks leaves zeros; either fails the checks below.
+        let mut filled = 0;
+        while filled < len {
+            match file.read(&mut copy[filled..]) {
+                Ok(0) => break,
+                Ok(n) => filled += n,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(io("cannot read")(e)),
+            }
+        }
+        let copy = copy
+            .make_read_only()
+            .map_err(io("cannot protect the copy of"))?;
+        Graph::from_backing(path.to_path_buf(), Backing::Map(copy), opts)
+    }
+
     /// Validates a graph file held in memory (copied into an aligned buffer). The same
     /// checks as [`Graph::open_with`]; errors name `label` as the file.
     pub fn from_bytes(

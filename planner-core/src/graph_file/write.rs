@@ -191,6 +191,47 @@ pub(crate) fn write_atomically(
     Ok(encoded.len())
 }
 
+/// The temporary files this process is writing, for [`remove_temp_files`].
+static LIVE: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// Removes the temporary files of graphs this process is writing. For a signal handler
+/// (on its own thread) about to end the process, which then skips every `Drop`.
+pub fn remove_temp_files() {
+    let live = match LIVE.lock() {
+        Ok(l) => l,
+        Err(poisoned) => poisoned.into_inner(),
+    };
+    for p in live.iter() {
+        let _ = fs::remove_file(p);
+    }
+}
+
+/// Removes the temporary files that writers of `dest` left behind when they were killed:
+/// `.<name>.<pid>.<n>.tmp` next to it whose process no longer runs.
+fn remove_stale(dest: &Path, name: &std::ffi::OsStr) {
+    let Ok(entries) = fs::read_dir(parent_dir(dest)) else {
+        return;
+    };
+    let prefix = format!(".{}.", name.to_string_lossy());
+    for entry in entries.flatten() {
+        let file = entry.file_name();
+        let file = file.to_string_lossy();
+        let Some(rest) = file
+            .strip_prefix(&prefix)
+            .and_then(|r| r.strip_suffix(".tmp"))
+        else {
+            continue;
+        };
+        let Some(pid) = rest.split('.').next().and_then(|p| p.parse::<u32>().ok()) else {
+            continue;
+        };
+        // A process of that id still running may be the writer: leave its file alone.
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = fs::remove_file(entry.path());
+        }
+    }
+}
+
 /// A temporary file next to its destination, removed on drop unless persisted.
 struct TempFile {
     path: PathBuf,
@@ -209,6 +250,9 @@ impl TempFile {
                 reason: "the path has no file name".to_string(),
             })?;
         let dir = parent_dir(dest);
+        if cfg!(target_os = "linux") {
+            remove_stale(dest, name);
+        }
         let mut tmp_name = std::ffi::OsString::from(".");
         tmp_name.push(name);
         tmp_name.push(format!(
@@ -227,11 +271,20 @@ impl TempFile {
                 action: "cannot create temporary file",
                 error,
             })?;
+        if let Ok(mut live) = LIVE.lock() {
+            live.push(path.clone());
+        }
         Ok(TempFile {
             path,
             file: Some(file),
             persisted: false,
         })
+    }
+
+    fn forget(&self) {
+        if let Ok(mut live) = LIVE.lock() {
+            live.retain(|p| p != &self.path);
+        }
     }
 
     /// Closes the file, renames it over `dest` and syncs the directory.
@@ -243,6 +296,7 @@ impl TempFile {
             error,
         })?;
         self.persisted = true;
+        self.forget();
         sync_dir(&parent_dir(dest))
     }
 }
@@ -253,6 +307,7 @@ impl Drop for TempFile {
             self.file = None;
             // Best effort: the error being reported is the one that matters.
             let _ = fs::remove_file(&self.path);
+            self.forget();
         }
     }
 }
