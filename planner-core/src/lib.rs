@@ -16,10 +16,13 @@
 //! * [`search`]: shortest plans on a mapped graph.
 //! * [`export`]: the JSON/CSV export that outside checks read.
 //! * [`pose`]: the pose conventions every part shares (angle wrap, pose metric).
+//! * [`capture`]: margins of poses and pose boxes, the configurations that capture a box
+//!   ([`capture::CaptureIndex`]) and robust plans ([`capture::RobustPlanner`]).
 
 // Strict geometric tests are written `!(x > tau)` on purpose: a NaN must fail them.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod capture;
 pub mod contact;
 pub mod dominance;
 pub mod export;

@@ -1,0 +1,606 @@
+//! Every configuration that captures a pose box, with the box's margin, in microseconds.
+//!
+//! ## Why the index is exact
+//!
+//! A configuration that captures a box captures the box's centre `(x, y, θ)`, since the
+//! box's margin is at most the centre's. For one *prototype* — a configuration up to its
+//! grid shift: base face, faces, pin cells relative to pin 0, extensions, θ_b and δ'
+//! (records of one `layer` and one extension triple) — and the centre's θ, pin i's margin
+//! is `c_i − u_i · (T − S)`, with `T = (x, y)`, `S` the gripper position of pin 0's cell,
+//! `u_i` the horizontal part of `Rz(θ − θ_b) w_i` and `c_i` collecting what does not
+//! depend on the shift. So the centre is captured by the shift `S` exactly when
+//! `T − S` lies in the triangle `Δ = {t : u_i · t <= c_i, i = 1, 2, 3}` — the paper's
+//! T(δ', θ) — and only the shifts with `S ∈ T − bbox(Δ)` can capture the box. `Δ` is
+//! bounded because the `u_i` positively span the plane: with `λ_i = u_j × u_k` (cyclic,
+//! unchanged by rotation) `Σ λ_i u_i = 0` and every `λ_i > 0`, so its corners are the
+//! three pairwise intersections of its lines. It is non-empty only where
+//! `G(θ) = Σ λ_i c_i >= 0` (`Σ λ_i (c_i − u_i · t) = G` for every t): the range of
+//! orientations at δ', an arc found in closed form when the index is built.
+//!
+//! A query therefore looks up the prototypes whose arc holds the centre's θ (arcs are
+//! filed in 256 buckets of orientation per base face), drops those with `G(θ) < 0`,
+//! intersects each remaining one's window `T − bbox(Δ)` with its grid of shifts, and
+//! evaluates the exact box margin ([`super::margin`]) on those few configurations.
+//! Every filter is widened by τ (and the arcs by 10⁻⁶ rad), so it can only keep too
+//! much: a configuration is dropped before its margin is evaluated only if, in exact
+//! arithmetic, its centre's margin is below −τ/2 or so — far beyond the rounding of an
+//! evaluated margin (about 10⁻¹⁵ × size). So what is returned is the set of
+//! configurations whose evaluated box margin is `>= 0`, the same numbers
+//! [`CaptureIndex::box_margin`] gives, up to those whose margin is within τ of 0, which
+//! `model.md` lets go either way.
+//!
+//! Shifts of one prototype are contiguous ids in the enumeration order, row by row, so
+//! a shift's id is arithmetic; the build checks this for every prototype and keeps the
+//! members of any prototype that breaks it (a file from another writer) in a sorted list
+//! instead. Prototypes are recognised by every number the margin reads (bit for bit), so
+//! a file whose records of one layer differ elsewhere still gets exact answers.
+//!
+//! Measured on the default graph (`cargo bench -p planner-core --bench capture`): see
+//! the crate's README figures; the build reads every record once.
+
+use super::margin::{rotate_back, ConfigGeometry, PoseBox, RecordError, Sweep};
+use crate::graph_file::Graph;
+use crate::gripper::GripperError;
+use crate::mesh::MeshError;
+use crate::pose::{wrap_angle, Pose};
+use crate::Gripper;
+use schemas::ConfigRecord;
+use std::collections::HashMap;
+use std::f64::consts::{PI, TAU};
+
+/// Orientation buckets per base face.
+const BUCKETS: usize = 256;
+
+/// Arcs are widened by this many radians: `acos` near ±1 magnifies the rounding of its
+/// argument to about 1e-8 rad.
+const ARC_SLACK: f64 = 1e-6;
+
+/// A configuration that captures a box, and the box's margin for it (`>= 0`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Capture {
+    /// The configuration.
+    pub id: u32,
+    /// The box's margin for it: how far, at the worst pose of the box, the nearest pin
+    /// stays clear of its face with the jaw at δ'.
+    pub margin: f64,
+}
+
+/// Why a capture index could not be built, or a margin not computed.
+#[derive(thiserror::Error, Debug)]
+pub enum CaptureError {
+    /// The graph's object does not load as a polyhedron.
+    #[error("the graph's object: {0}")]
+    Object(#[from] MeshError),
+    /// The graph's gripper is not a valid gripper.
+    #[error("the graph's gripper: {0}")]
+    Gripper(#[from] GripperError),
+    /// A configuration record cannot be read as a configuration of the object.
+    #[error("configuration {id}: {source}")]
+    Record {
+        /// Its id.
+        id: u32,
+        /// What is wrong with it.
+        #[source]
+        source: RecordError,
+    },
+    /// A configuration id is not in the graph.
+    #[error("unknown configuration {id}: the graph has {len} (ids 0..{len})")]
+    UnknownConfig {
+        /// The id asked for.
+        id: u32,
+        /// Number of configurations.
+        len: usize,
+    },
+    /// The two configurations of a step rest on different base faces: no step joins them.
+    #[error("configurations {from} and {to} rest on different base faces")]
+    OtherBaseFace {
+        /// The step's start.
+        from: u32,
+        /// The step's end.
+        to: u32,
+    },
+}
+
+/// Every number the margin of a record reads, bit for bit, but its cells: records with
+/// equal keys are shifts of one prototype.
+#[derive(Clone, Copy, PartialEq, Eq, Hash)]
+struct ProtoKey {
+    layer: u32,
+    base_face: u32,
+    faces: [u32; 3],
+    rel: [[i64; 2]; 3],
+    k: [u32; 3],
+    theta: u64,
+    usable: u64,
+    rotation: [u64; 9],
+}
+
+impl ProtoKey {
+    fn of(rec: &ConfigRecord, jaw_max: f64) -> ProtoKey {
+        let cell = |i: usize| [i64::from(rec.pins[i][0]), i64::from(rec.pins[i][1])];
+        let c0 = cell(0);
+        ProtoKey {
+            layer: rec.layer,
+            base_face: rec.base_face,
+            faces: rec.faces,
+            rel: std::array::from_fn(|i| {
+                let c = cell(i);
+                [c[0] - c0[0], c[1] - c0[1]]
+            }),
+            k: rec.pins.map(|p| p[2]),
+            theta: rec.theta.to_bits(),
+            usable: rec.jaw_usable(jaw_max).to_bits(),
+            rotation: std::array::from_fn(|i| rec.rotation[i / 3][i % 3].to_bits()),
+        }
+    }
+}
+
+/// Where a prototype's members are.
+#[derive(Clone, Copy, Debug)]
+enum Members {
+    /// Ids `first..`, row by row over the prototype's cell range (q outer, r inner).
+    Grid { first: u32 },
+    /// `listed[start..end]`, sorted by cell then id.
+    Listed { start: u32, end: u32 },
+}
+
+/// Cells of pin 0, inclusive bounds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Cells {
+    q: [u32; 2],
+    r: [u32; 2],
+}
+
+#[derive(Clone, Debug)]
+struct Proto {
+    /// The geometry of its first member.
+    geometry: ConfigGeometry,
+    /// Pin cells relative to pin 0.
+    rel: [[i64; 2]; 3],
+    /// Gripper positions of the pins with pin 0 at cell (0, 0).
+    rel_xy: [(f64, f64); 3],
+    /// `w_z P_z + e − ρ` of each pin (does not depend on the shift).
+    k: [f64; 3],
+    /// `G/Λ = a0 + ac cos φ + as sin φ` (φ = θ − θ_b); `None` when the pins' normals do
+    /// not positively span the plane (not from an immobilizing configuration): then no
+    /// window bounds the shifts and every member is evaluated.
+    range: Option<[f64; 3]>,
+    cells: Cells,
+    members: Members,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Member {
+    proto: u32,
+    cell: [u32; 2],
+    pose: Pose,
+}
+
+/// All configurations of a graph that capture a pose box, with the box's margin.
+///
+/// Built once from a [`Graph`] ([`CaptureIndex::new`]); owns what it needs (about 60
+/// bytes a configuration), so it outlives the borrow. Queries take `&self`.
+#[derive(Clone, Debug)]
+pub struct CaptureIndex {
+    graph_hash: u64,
+    size: f64,
+    tolerance: f64,
+    gripper: Gripper,
+    faces: u32,
+    protos: Vec<Proto>,
+    members: Vec<Member>,
+    listed: Vec<([u32; 2], u32)>,
+    /// Per base face and bucket, `bucket_protos[bucket_offsets[i]..bucket_offsets[i + 1]]`.
+    bucket_offsets: Vec<u32>,
+    bucket_protos: Vec<u32>,
+}
+
+impl CaptureIndex {
+    /// The index of `graph`: its object and gripper from the metadata, one prototype per
+    /// group of shifted records.
+    pub fn new(graph: &Graph) -> Result<CaptureIndex, CaptureError> {
+        let meta = graph.meta();
+        let poly = meta.object.polyhedron()?;
+        let gripper = meta.gripper.clone();
+        gripper.validate("graph metadata")?;
+        let tolerance = poly.tolerance();
+        let configs = graph.configs();
+
+        let mut protos: Vec<Proto> = Vec::new();
+        let mut lists: Vec<Vec<([u32; 2], u32)>> = Vec::new();
+        let mut by_key: HashMap<ProtoKey, u32> = HashMap::new();
+        let mut members = Vec::with_capacity(configs.len());
+        let mut last: Option<(ProtoKey, u32)> = None;
+        for (id, rec) in configs.iter().enumerate() {
+            let id = id as u32;
+            if !(rec.x.is_finite() && rec.y.is_finite()) {
+                return Err(CaptureError::Record {
+                    id,
+                    source: RecordError::NotFinite { field: "x, y" },
+                });
+            }
+            let key = ProtoKey::of(rec, gripper.jaw_max);
+            let proto = match last {
+                // Consecutive records of one prototype: the usual case, no hashing.
+                Some((k, p)) if k == key => p,
+                _ => match by_key.get(&key) {
+                    Some(&p) => p,
+                    None => {
+                        let geometry = ConfigGeometry::from_record(rec, &poly, &gripper)
+                            .map_err(|source| CaptureError::Record { id, source })?;
+                        let p = protos.len() as u32;
+                        protos.push(Proto::new(geometry, key.rel, &gripper));
+                        lists.push(Vec::new());
+                        by_key.insert(key, p);
+                        p
+                    }
+                },
+            };
+            last = Some((key, proto));
+            let cell = [rec.pins[0][0], rec.pins[0][1]];
+            lists[proto as usize].push((cell, id));
+            members.push(Member {
+                proto,
+                cell,
+                pose: crate::pose::of_record(rec),
+            });
+        }
+
+        let mut listed = Vec::new();
+        for (proto, list) in protos.iter_mut().zip(&mut lists) {
+            proto.cells = cell_range(list);
+            proto.members = if is_grid(list, proto.cells) {
+                Members::Grid { first: list[0].1 }
+            } else {
+                list.sort_unstable();
+                let start = listed.len() as u32;
+                listed.extend_from_slice(list);
+                Members::Listed {
+                    start,
+                    end: listed.len() as u32,
+                }
+            };
+        }
+
+        let faces = poly.faces().len() as u32;
+        let (bucket_offsets, bucket_protos) = buckets(&protos, faces as usize, tolerance);
+        Ok(CaptureIndex {
+            graph_hash: graph.graph_hash(),
+            size: poly.size(),
+            tolerance,
+            gripper,
+            faces,
+            protos,
+            members,
+            listed,
+            bucket_offsets,
+            bucket_protos,
+        })
+    }
+
+    /// The hash of the graph the index was built from ([`Graph::graph_hash`]): ids mean
+    /// the same configurations only in a graph with this hash.
+    pub fn graph_hash(&self) -> u64 {
+        self.graph_hash
+    }
+
+    /// Number of configurations.
+    pub fn len(&self) -> usize {
+        self.members.len()
+    }
+
+    /// True when the graph has no configurations.
+    pub fn is_empty(&self) -> bool {
+        self.members.is_empty()
+    }
+
+    /// The object's size (bounding-box diagonal).
+    pub fn size(&self) -> f64 {
+        self.size
+    }
+
+    /// τ = 1e-9 × size: margins within τ of 0 may go either way (`model.md`).
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
+    /// Number of prototypes (groups of shifted configurations).
+    pub fn num_prototypes(&self) -> usize {
+        self.protos.len()
+    }
+
+    /// Number of prototypes whose shifts are not contiguous ids in row order, so that
+    /// their members are looked up in a list (0 for a file from this project's writer).
+    pub fn num_listed_prototypes(&self) -> usize {
+        self.protos
+            .iter()
+            .filter(|p| matches!(p.members, Members::Listed { .. }))
+            .count()
+    }
+
+    /// The margin geometry of configuration `id` (the same numbers
+    /// [`ConfigGeometry::from_record`] gives).
+    pub fn geometry(&self, id: u32) -> Option<ConfigGeometry> {
+        let m = self.members.get(id as usize)?;
+        Some(self.geometry_at(&self.protos[m.proto as usize], m.cell))
+    }
+
+    /// The margin of `pose` for configuration `id`; `None` for an unknown id, a pose on
+    /// another base face or one that is not finite.
+    pub fn margin(&self, pose: &Pose, id: u32) -> Option<f64> {
+        self.geometry(id)?.margin(pose)
+    }
+
+    /// The margin of box `b` for configuration `id`; `None` for an unknown id or a box on
+    /// another base face.
+    pub fn box_margin(&self, b: &PoseBox, id: u32) -> Option<f64> {
+        self.geometry(id)?.box_margin(b)
+    }
+
+    /// The margin of the step `from -> to`: that of `from`'s pose for `to`. It is `>= 0`
+    /// exactly when the step is an edge (up to τ).
+    pub fn margin_of_step(&self, from: u32, to: u32) -> Result<f64, CaptureError> {
+        let len = self.members.len();
+        let unknown = |id| CaptureError::UnknownConfig { id, len };
+        let a = self.members.get(from as usize).ok_or(unknown(from))?;
+        self.margin(&a.pose, to).ok_or_else(|| {
+            if to as usize >= len {
+                unknown(to)
+            } else {
+                CaptureError::OtherBaseFace { from, to }
+            }
+        })
+    }
+
+    /// Every configuration that captures `b` (box margin `>= 0`), widest margin first,
+    /// ties by increasing id.
+    pub fn captures(&self, b: &PoseBox) -> Vec<Capture> {
+        let mut out = Vec::new();
+        self.captures_into(b, &mut out);
+        out
+    }
+
+    /// [`CaptureIndex::captures`] into `out` (cleared first), so that a server reuses
+    /// one buffer.
+    pub fn captures_into(&self, b: &PoseBox, out: &mut Vec<Capture>) {
+        out.clear();
+        let centre = b.pose();
+        if centre.base_face >= self.faces {
+            return;
+        }
+        let (s, c) = centre.theta.sin_cos();
+        let sweep = Sweep::of(b);
+        let slot = centre.base_face as usize * BUCKETS + bucket_of(centre.theta);
+        let list = &self.bucket_protos
+            [self.bucket_offsets[slot] as usize..self.bucket_offsets[slot + 1] as usize];
+        for &p in list {
+            let proto = &self.protos[p as usize];
+            let (cb, sb) = proto.geometry.cos_sin();
+            let Some(window) = self.window(proto, rotate_back((c, s), cb, sb), centre) else {
+                continue;
+            };
+            let seen = sweep.relative(cb, sb);
+            self.each_member(proto, window, |id, cell| {
+                let m = self.geometry_at(proto, cell).box_margin_in(&seen, b);
+                if m >= 0.0 {
+                    out.push(Capture { id, margin: m });
+                }
+            });
+        }
+        out.sort_unstable_by(|a, b| b.margin.total_cmp(&a.margin).then(a.id.cmp(&b.id)));
+    }
+
+    /// The configurations whose own pose lies in `b` (a goal region), increasing.
+    pub fn configs_in(&self, b: &PoseBox) -> Vec<u32> {
+        (0..self.members.len() as u32)
+            .filter(|&id| b.contains(&self.members[id as usize].pose))
+            .collect()
+    }
+
+    /// The geometry of `proto` shifted so that pin 0 is at `cell`.
+    fn geometry_at(&self, proto: &Proto, cell: [u32; 2]) -> ConfigGeometry {
+        let xy = proto.rel.map(|[dq, dr]| {
+            self.gripper
+                .pin_xy(i64::from(cell[0]) + dq, i64::from(cell[1]) + dr)
+        });
+        proto.geometry.with_tips_xy(xy)
+    }
+
+    /// The cells of pin 0 whose configuration can capture the centre at `t`, seen at
+    /// `(cos, sin)` of θ − θ_b; `None` when none can.
+    fn window(&self, proto: &Proto, (c, s): (f64, f64), t: Pose) -> Option<Cells> {
+        let tau = self.tolerance;
+        let Some([a0, ac, as_]) = proto.range else {
+            return Some(proto.cells);
+        };
+        if a0 + ac * c + as_ * s < -tau {
+            return None;
+        }
+        let pins = proto.geometry.pins();
+        let mut u = [(0.0, 0.0); 3];
+        let mut rhs = [0.0; 3];
+        for i in 0..3 {
+            let (a, b) = (pins[i].normal.x, pins[i].normal.y);
+            u[i] = (c * a - s * b, s * a + c * b);
+            rhs[i] = u[i].0 * proto.rel_xy[i].0 + u[i].1 * proto.rel_xy[i].1 + proto.k[i];
+        }
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for (i, j) in [(0, 1), (1, 2), (2, 0)] {
+            let det = u[i].0 * u[j].1 - u[i].1 * u[j].0;
+            let vx = (rhs[i] * u[j].1 - rhs[j] * u[i].1) / det;
+            let vy = (u[i].0 * rhs[j] - u[j].0 * rhs[i]) / det;
+            if !(vx.is_finite() && vy.is_finite()) {
+                return Some(proto.cells);
+            }
+            lo = [lo[0].min(vx), lo[1].min(vy)];
+            hi = [hi[0].max(vx), hi[1].max(vy)];
+        }
+        let pitch = self.gripper.pitch;
+        let axis = |centre: f64, lo: f64, hi: f64, cells: [u32; 2]| -> Option<[u32; 2]> {
+            // The corners carry the rounding of a 2x2 solve; τ covers it several times
+            // over for any triangle whose sides are not nearly parallel.
+            let slack = tau + 1e-12 * (centre.abs() + lo.abs() + hi.abs());
+            let first = ((centre - hi - slack) / pitch)
+                .ceil()
+                .max(f64::from(cells[0]));
+            let last = ((centre - lo + slack) / pitch)
+                .floor()
+                .min(f64::from(cells[1]));
+            (first <= last).then(|| [first as u32, last as u32])
+        };
+        Some(Cells {
+            q: axis(t.x, lo[0], hi[0], proto.cells.q)?,
+            r: axis(t.y, lo[1], hi[1], proto.cells.r)?,
+        })
+    }
+
+    /// Calls `f(id, cell)` for every member of `proto` with pin 0's cell in `w`.
+    fn each_member(&self, proto: &Proto, w: Cells, mut f: impl FnMut(u32, [u32; 2])) {
+        match proto.members {
+            Members::Grid { first } => {
+                let cells = proto.cells;
+                let nr = cells.r[1] - cells.r[0] + 1;
+                for q in w.q[0]..=w.q[1] {
+                    let row = first + (q - cells.q[0]) * nr;
+                    for r in w.r[0]..=w.r[1] {
+                        f(row + (r - cells.r[0]), [q, r]);
+                    }
+                }
+            }
+            Members::Listed { start, end } => {
+                for &(cell, id) in &self.listed[start as usize..end as usize] {
+                    if (w.q[0]..=w.q[1]).contains(&cell[0]) && (w.r[0]..=w.r[1]).contains(&cell[1])
+                    {
+                        f(id, cell);
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl Proto {
+    fn new(geometry: ConfigGeometry, rel: [[i64; 2]; 3], gripper: &Gripper) -> Proto {
+        let pins = geometry.pins();
+        let rel_xy = rel.map(|[q, r]| gripper.pin_xy(q, r));
+        let k = pins.map(|p| p.normal.z * p.tip.z + p.offset);
+        let h = pins.map(|p| (p.normal.x, p.normal.y));
+        let cross = |a: (f64, f64), b: (f64, f64)| a.0 * b.1 - a.1 * b.0;
+        let mut lambda = [cross(h[1], h[2]), cross(h[2], h[0]), cross(h[0], h[1])];
+        // All of one sign: the normals positively span the plane (either orientation).
+        if lambda.iter().all(|&l| l < 0.0) {
+            lambda = lambda.map(|l| -l);
+        }
+        let total: f64 = lambda.iter().sum();
+        let range = (lambda.iter().all(|&l| l > 0.0) && total.is_finite()).then(|| {
+            let mut g = [0.0; 3];
+            for i in 0..3 {
+                let (a, b) = h[i];
+                let (px, py) = rel_xy[i];
+                g[0] += lambda[i] * k[i];
+                g[1] += lambda[i] * (a * px + b * py);
+                g[2] += lambda[i] * (a * py - b * px);
+            }
+            g.map(|v| v / total)
+        });
+        Proto {
+            geometry,
+            rel,
+            rel_xy,
+            k,
+            range,
+            cells: Cells {
+                q: [0, 0],
+                r: [0, 0],
+            },
+            members: Members::Grid { first: 0 },
+        }
+    }
+
+    /// The arc of orientations `(centre, half-width)` in which the prototype can capture
+    /// anything: `G/Λ >= −τ`, widened by [`ARC_SLACK`]. `None`: none; a half-width of π:
+    /// all.
+    fn arc(&self, tau: f64) -> Option<(f64, f64)> {
+        let Some([a0, ac, as_]) = self.range else {
+            return Some((0.0, PI));
+        };
+        let r = ac.hypot(as_);
+        let theta = self.geometry.theta();
+        if !(r > 0.0) {
+            return (a0 >= -tau).then_some((theta, PI));
+        }
+        let kappa = (-tau - a0) / r;
+        if kappa > 1.0 {
+            return None;
+        }
+        let half = if kappa <= -1.0 { PI } else { kappa.acos() };
+        Some((theta + as_.atan2(ac), (half + ARC_SLACK).min(PI)))
+    }
+}
+
+/// The bounding cell range of a prototype's members.
+fn cell_range(list: &[([u32; 2], u32)]) -> Cells {
+    let mut c = Cells {
+        q: [u32::MAX, 0],
+        r: [u32::MAX, 0],
+    };
+    for &(cell, _) in list {
+        c.q = [c.q[0].min(cell[0]), c.q[1].max(cell[0])];
+        c.r = [c.r[0].min(cell[1]), c.r[1].max(cell[1])];
+    }
+    c
+}
+
+/// Whether `list` (in id order) is consecutive ids filling `cells` row by row.
+fn is_grid(list: &[([u32; 2], u32)], cells: Cells) -> bool {
+    let nq = u64::from(cells.q[1] - cells.q[0]) + 1;
+    let nr = u64::from(cells.r[1] - cells.r[0]) + 1;
+    if nq * nr != list.len() as u64 {
+        return false;
+    }
+    let first = list[0].1;
+    list.iter().enumerate().all(|(j, &(cell, id))| {
+        let j = j as u64;
+        u64::from(id) == u64::from(first) + j
+            && u64::from(cell[0]) == u64::from(cells.q[0]) + j / nr
+            && u64::from(cell[1]) == u64::from(cells.r[0]) + j % nr
+    })
+}
+
+/// The bucket of an angle: (−π, π] cut into [`BUCKETS`] equal parts.
+fn bucket_of(theta: f64) -> usize {
+    let x = (wrap_angle(theta) + PI) / TAU * BUCKETS as f64;
+    // x is in (0, BUCKETS]; a NaN goes to 0 (a box is finite, so it never comes here).
+    (x.floor() as usize).min(BUCKETS - 1)
+}
+
+/// Every prototype filed under each bucket of its base face that its arc meets.
+fn buckets(protos: &[Proto], faces: usize, tau: f64) -> (Vec<u32>, Vec<u32>) {
+    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); faces * BUCKETS];
+    for (i, p) in protos.iter().enumerate() {
+        let face = p.geometry.base_face() as usize;
+        let Some((centre, half)) = p.arc(tau) else {
+            continue;
+        };
+        let width = TAU / BUCKETS as f64;
+        let all = 2.0 * half >= TAU - 2.0 * width;
+        let (first, count) = if all {
+            (0, BUCKETS)
+        } else {
+            let a = bucket_of(centre - half);
+            let b = bucket_of(centre + half);
+            (a, (b + BUCKETS - a) % BUCKETS + 1)
+        };
+        for j in 0..count {
+            lists[face * BUCKETS + (first + j) % BUCKETS].push(i as u32);
+        }
+    }
+    let mut offsets = Vec::with_capacity(lists.len() + 1);
+    let mut flat = Vec::new();
+    offsets.push(0);
+    for l in lists {
+        flat.extend_from_slice(&l);
+        offsets.push(flat.len() as u32);
+    }
+    (offsets, flat)
+}
