@@ -21,13 +21,17 @@
 //! filed in 256 buckets of orientation per base face), drops those with `G(θ) < 0`,
 //! intersects each remaining one's window `T − bbox(Δ)` with its grid of shifts, and
 //! evaluates the exact box margin ([`super::margin`]) on those few configurations.
-//! Every filter is widened by τ (and the arcs by 10⁻⁶ rad), so it can only keep too
-//! much: a configuration is dropped before its margin is evaluated only if, in exact
-//! arithmetic, its centre's margin is below −τ/2 or so — far beyond the rounding of an
-//! evaluated margin (about 10⁻¹⁵ × size). So what is returned is the set of
-//! configurations whose evaluated box margin is `>= 0`, the same numbers
-//! [`CaptureIndex::box_margin`] gives, up to those whose margin is within τ of 0, which
-//! `model.md` lets go either way.
+//! Both filters are widened rather than trusted: a prototype is dropped only when
+//! `G(θ)/Σλ < −τ` (then every shift's exact centre margin is below −τ, since the
+//! λ-weighted mean of the three pin margins is `G/Σλ`), a shift only when `T − S` is
+//! farther than τ outside `bbox(Δ)` (then outside Δ, so some pin's exact margin is
+//! negative), and the arcs are widened by 10⁻⁶ rad besides. τ is some 10⁶ times the
+//! rounding of an evaluated margin (about 10⁻¹⁵ × size), so a configuration whose
+//! evaluated box margin is `>= 0` could be dropped only by a triangle with a nearly
+//! horizontal face and a nearly degenerate corner at once, and its margin is then within
+//! τ of 0, which `model.md` lets go either way. The result is the set of configurations
+//! whose box margin, evaluated by [`CaptureIndex::box_margin`] (the same numbers, bit
+//! for bit), is `>= 0`.
 //!
 //! Shifts of one prototype are contiguous ids in the enumeration order, row by row, so
 //! a shift's id is arithmetic; the build checks this for every prototype and keeps the
@@ -45,7 +49,7 @@ use crate::mesh::MeshError;
 use crate::pose::{wrap_angle, Pose};
 use crate::Gripper;
 use schemas::ConfigRecord;
-use std::collections::HashMap;
+use std::collections::hash_map::{Entry, HashMap};
 use std::f64::consts::{PI, TAU};
 
 /// Orientation buckets per base face.
@@ -83,6 +87,12 @@ pub enum CaptureError {
         #[source]
         source: RecordError,
     },
+    /// The gripper has more pins than 32-bit cell numbers hold.
+    #[error("the graph's gripper has a {}x{} grid, more pins than the index numbers", grid[0], grid[1])]
+    GridTooLarge {
+        /// Its grid.
+        grid: [u32; 2],
+    },
     /// A configuration id is not in the graph.
     #[error("unknown configuration {id}: the graph has {len} (ids 0..{len})")]
     UnknownConfig {
@@ -103,16 +113,31 @@ pub enum CaptureError {
 
 /// Every number the margin of a record reads, bit for bit, but its cells: records with
 /// equal keys are shifts of one prototype.
-#[derive(Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, PartialEq, Eq)]
 struct ProtoKey {
-    layer: u32,
-    base_face: u32,
-    faces: [u32; 3],
     rel: [[i64; 2]; 3],
-    k: [u32; 3],
     theta: u64,
     usable: u64,
     rotation: [u64; 9],
+    layer: u32,
+    base_face: u32,
+    faces: [u32; 3],
+    k: [u32; 3],
+}
+
+impl std::hash::Hash for ProtoKey {
+    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+        // The integer fields tell prototypes apart in any file from this project's writer
+        // (layer and extensions alone do); equality still compares every field.
+        let w = |a: u32, b: u32| u64::from(a) << 32 | u64::from(b);
+        state.write_u64(w(self.layer, self.base_face));
+        state.write_u64(w(self.k[0], self.k[1]));
+        state.write_u64(w(self.k[2], self.faces[0]));
+        state.write_u64(w(self.faces[1], self.faces[2]));
+        for r in &self.rel {
+            state.write_u64(w(r[0] as u32, r[1] as u32));
+        }
+    }
 }
 
 impl ProtoKey {
@@ -135,6 +160,40 @@ impl ProtoKey {
     }
 }
 
+/// Whether two records are shifts of one prototype: every field their [`ProtoKey`]s are
+/// made of equal (δ* itself rather than δ', which is only stricter).
+fn same_prototype(a: &ConfigRecord, b: &ConfigRecord) -> bool {
+    let rel = |r: &ConfigRecord, i: usize| {
+        (
+            r.pins[i][0].wrapping_sub(r.pins[0][0]),
+            r.pins[i][1].wrapping_sub(r.pins[0][1]),
+        )
+    };
+    let bits = |r: &ConfigRecord| {
+        let m = &r.rotation;
+        [
+            r.theta,
+            r.jaw_critical,
+            m[0][0],
+            m[0][1],
+            m[0][2],
+            m[1][0],
+            m[1][1],
+            m[1][2],
+            m[2][0],
+            m[2][1],
+            m[2][2],
+        ]
+        .map(f64::to_bits)
+    };
+    a.layer == b.layer
+        && a.base_face == b.base_face
+        && a.faces == b.faces
+        && (0..3).all(|i| a.pins[i][2] == b.pins[i][2])
+        && (1..3).all(|i| rel(a, i) == rel(b, i))
+        && bits(a) == bits(b)
+}
+
 /// Where a prototype's members are.
 #[derive(Clone, Copy, Debug)]
 enum Members {
@@ -145,7 +204,7 @@ enum Members {
 }
 
 /// Cells of pin 0, inclusive bounds.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 struct Cells {
     q: [u32; 2],
     r: [u32; 2],
@@ -169,12 +228,114 @@ struct Proto {
     members: Members,
 }
 
+/// One configuration: its prototype, pin 0's cell and its own pose (for step margins).
 #[derive(Clone, Copy, Debug)]
 struct Member {
+    x: f64,
+    y: f64,
+    theta: f64,
     proto: u32,
-    cell: [u32; 2],
-    pose: Pose,
+    /// `q * grid[1] + r` of pin 0.
+    cell: u32,
 }
+
+impl Member {
+    fn pose(&self, base_face: u32) -> Pose {
+        Pose {
+            base_face,
+            x: self.x,
+            y: self.y,
+            theta: self.theta,
+        }
+    }
+}
+
+/// What the build learns of a prototype's members on the way.
+#[derive(Clone, Copy, Debug, Default)]
+struct Tally {
+    first: u32,
+    last: u32,
+    count: u32,
+    consecutive: bool,
+    cells: Cells,
+}
+
+impl Tally {
+    fn add(&mut self, id: u32, cell: [u32; 2]) {
+        if self.count == 0 {
+            self.first = id;
+            self.consecutive = true;
+            self.cells = Cells {
+                q: [cell[0]; 2],
+                r: [cell[1]; 2],
+            };
+        } else {
+            self.consecutive &= id == self.last + 1;
+            let c = &mut self.cells;
+            c.q = [c.q[0].min(cell[0]), c.q[1].max(cell[0])];
+            c.r = [c.r[0].min(cell[1]), c.r[1].max(cell[1])];
+        }
+        self.last = id;
+        self.count += 1;
+    }
+
+    /// Consecutive ids, as many as cells in the range (then the order decides).
+    fn could_be_grid(&self) -> bool {
+        let nq = u64::from(self.cells.q[1] - self.cells.q[0]) + 1;
+        let nr = u64::from(self.cells.r[1] - self.cells.r[0]) + 1;
+        self.consecutive && nq * nr == u64::from(self.count)
+    }
+}
+
+/// Hashes a prototype key's words by multiply and rotate (as rustc's FxHash does), from
+/// a seed drawn per index: a few instructions a word, where SipHash or xxh3 over the
+/// whole key took as long as the rest of a prototype's set-up.
+#[derive(Clone, Copy)]
+struct KeyHasher {
+    seed: u64,
+}
+
+impl KeyHasher {
+    fn random() -> KeyHasher {
+        use std::hash::BuildHasher;
+        KeyHasher {
+            seed: std::collections::hash_map::RandomState::new().hash_one(0x5eed_u64),
+        }
+    }
+}
+
+struct KeyState(u64);
+
+impl std::hash::Hasher for KeyState {
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut word = [0u8; 8];
+            word[..chunk.len()].copy_from_slice(chunk);
+            self.write_u64(u64::from_le_bytes(word));
+        }
+    }
+
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+
+    fn finish(&self) -> u64 {
+        // The table reads the top bits too: fold the low ones, which the multiplications
+        // leave least mixed, into them.
+        let x = self.0;
+        (x ^ (x >> 32)).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+    }
+}
+
+impl std::hash::BuildHasher for KeyHasher {
+    type Hasher = KeyState;
+
+    fn build_hasher(&self) -> KeyState {
+        KeyState(self.seed)
+    }
+}
+
+type KeyMap = HashMap<ProtoKey, u32, KeyHasher>;
 
 /// All configurations of a graph that capture a pose box, with the box's margin.
 ///
@@ -205,60 +366,113 @@ impl CaptureIndex {
         gripper.validate("graph metadata")?;
         let tolerance = poly.tolerance();
         let configs = graph.configs();
+        let [gq, gr] = gripper.grid;
+        if gq.checked_mul(gr).is_none() {
+            return Err(CaptureError::GridTooLarge { grid: [gq, gr] });
+        }
+        let record = |id: u32, source| CaptureError::Record { id, source };
 
+        // Computed once per face, not once per prototype.
+        let centroids: Vec<_> = (0..poly.faces().len())
+            .map(|f| poly.face_centroid(f))
+            .collect();
         let mut protos: Vec<Proto> = Vec::new();
-        let mut lists: Vec<Vec<([u32; 2], u32)>> = Vec::new();
-        let mut by_key: HashMap<ProtoKey, u32> = HashMap::new();
+        let mut tallies: Vec<Tally> = Vec::new();
+        let mut by_key = KeyMap::with_hasher(KeyHasher::random());
         let mut members = Vec::with_capacity(configs.len());
-        let mut last: Option<(ProtoKey, u32)> = None;
+        let mut last: Option<(&ConfigRecord, u32)> = None;
         for (id, rec) in configs.iter().enumerate() {
             let id = id as u32;
             if !(rec.x.is_finite() && rec.y.is_finite()) {
-                return Err(CaptureError::Record {
-                    id,
-                    source: RecordError::NotFinite { field: "x, y" },
-                });
+                return Err(record(id, RecordError::NotFinite { field: "x, y" }));
             }
-            let key = ProtoKey::of(rec, gripper.jaw_max);
+            if let Some(&[q, r, _]) = rec.pins.iter().find(|p| p[0] >= gq || p[1] >= gr) {
+                return Err(record(
+                    id,
+                    RecordError::NoSuchCell {
+                        q,
+                        r,
+                        grid: [gq, gr],
+                    },
+                ));
+            }
             let proto = match last {
-                // Consecutive records of one prototype: the usual case, no hashing.
-                Some((k, p)) if k == key => p,
-                _ => match by_key.get(&key) {
-                    Some(&p) => p,
-                    None => {
-                        let geometry = ConfigGeometry::from_record(rec, &poly, &gripper)
-                            .map_err(|source| CaptureError::Record { id, source })?;
-                        let p = protos.len() as u32;
-                        protos.push(Proto::new(geometry, key.rel, &gripper));
-                        lists.push(Vec::new());
-                        by_key.insert(key, p);
-                        p
+                // Consecutive records of one prototype: the usual case, no key at all.
+                Some((prev, p)) if same_prototype(prev, rec) => p,
+                _ => {
+                    let key = ProtoKey::of(rec, gripper.jaw_max);
+                    match by_key.entry(key) {
+                        Entry::Occupied(e) => *e.get(),
+                        Entry::Vacant(e) => {
+                            let centroid = |f: usize| centroids.get(f).copied();
+                            let geometry =
+                                ConfigGeometry::from_record_with(rec, &poly, centroid, &gripper)
+                                    .map_err(|source| record(id, source))?;
+                            let p = protos.len() as u32;
+                            protos.push(Proto::new(geometry, key.rel, &gripper));
+                            tallies.push(Tally::default());
+                            *e.insert(p)
+                        }
                     }
-                },
+                }
             };
-            last = Some((key, proto));
+            last = Some((rec, proto));
             let cell = [rec.pins[0][0], rec.pins[0][1]];
-            lists[proto as usize].push((cell, id));
+            tallies[proto as usize].add(id, cell);
             members.push(Member {
+                x: rec.x,
+                y: rec.y,
+                theta: rec.theta,
                 proto,
-                cell,
-                pose: crate::pose::of_record(rec),
+                // Below gq * gr, which fits (checked above).
+                cell: cell[0] * gr + cell[1],
             });
         }
 
-        let mut listed = Vec::new();
-        for (proto, list) in protos.iter_mut().zip(&mut lists) {
-            proto.cells = cell_range(list);
-            proto.members = if is_grid(list, proto.cells) {
-                Members::Grid { first: list[0].1 }
-            } else {
-                list.sort_unstable();
-                let start = listed.len() as u32;
-                listed.extend_from_slice(list);
-                Members::Listed {
-                    start,
-                    end: listed.len() as u32,
+        // Which prototypes are contiguous ids filling their cells row by row.
+        // Ids are consecutive already, so the members come in id order: each must be the
+        // next cell of a row-by-row walk over the range.
+        let mut grid: Vec<bool> = tallies.iter().map(Tally::could_be_grid).collect();
+        let mut walk: Vec<[u32; 2]> = tallies
+            .iter()
+            .map(|t| [t.cells.q[0], t.cells.r[0]])
+            .collect();
+        for m in &members {
+            let p = m.proto as usize;
+            if grid[p] {
+                let (cells, at) = (tallies[p].cells, &mut walk[p]);
+                grid[p] = m.cell == at[0] * gr + at[1];
+                *at = if at[1] == cells.r[1] {
+                    [at[0] + 1, cells.r[0]]
+                } else {
+                    [at[0], at[1] + 1]
+                };
+            }
+        }
+        // The others' members in lists, by cell then id.
+        let mut start = vec![0u32; protos.len() + 1];
+        for (p, t) in tallies.iter().enumerate() {
+            start[p + 1] = start[p] + if grid[p] { 0 } else { t.count };
+        }
+        let mut listed = vec![([0u32; 2], 0u32); start[protos.len()] as usize];
+        let mut fill = start.clone();
+        for (id, m) in members.iter().enumerate() {
+            let p = m.proto as usize;
+            if !grid[p] {
+                listed[fill[p] as usize] = ([m.cell / gr, m.cell % gr], id as u32);
+                fill[p] += 1;
+            }
+        }
+        for (p, proto) in protos.iter_mut().enumerate() {
+            proto.cells = tallies[p].cells;
+            proto.members = if grid[p] {
+                Members::Grid {
+                    first: tallies[p].first,
                 }
+            } else {
+                let (a, b) = (start[p], start[p + 1]);
+                listed[a as usize..b as usize].sort_unstable();
+                Members::Listed { start: a, end: b }
             };
         }
 
@@ -322,7 +536,8 @@ impl CaptureIndex {
     /// [`ConfigGeometry::from_record`] gives).
     pub fn geometry(&self, id: u32) -> Option<ConfigGeometry> {
         let m = self.members.get(id as usize)?;
-        Some(self.geometry_at(&self.protos[m.proto as usize], m.cell))
+        let gr = self.gripper.grid[1];
+        Some(self.geometry_at(&self.protos[m.proto as usize], [m.cell / gr, m.cell % gr]))
     }
 
     /// The margin of `pose` for configuration `id`; `None` for an unknown id, a pose on
@@ -343,7 +558,8 @@ impl CaptureIndex {
         let len = self.members.len();
         let unknown = |id| CaptureError::UnknownConfig { id, len };
         let a = self.members.get(from as usize).ok_or(unknown(from))?;
-        self.margin(&a.pose, to).ok_or_else(|| {
+        let pose = a.pose(self.protos[a.proto as usize].geometry.base_face());
+        self.margin(&pose, to).ok_or_else(|| {
             if to as usize >= len {
                 unknown(to)
             } else {
@@ -393,7 +609,10 @@ impl CaptureIndex {
     /// The configurations whose own pose lies in `b` (a goal region), increasing.
     pub fn configs_in(&self, b: &PoseBox) -> Vec<u32> {
         (0..self.members.len() as u32)
-            .filter(|&id| b.contains(&self.members[id as usize].pose))
+            .filter(|&id| {
+                let m = &self.members[id as usize];
+                b.contains(&m.pose(self.protos[m.proto as usize].geometry.base_face()))
+            })
             .collect()
     }
 
@@ -538,35 +757,6 @@ impl Proto {
     }
 }
 
-/// The bounding cell range of a prototype's members.
-fn cell_range(list: &[([u32; 2], u32)]) -> Cells {
-    let mut c = Cells {
-        q: [u32::MAX, 0],
-        r: [u32::MAX, 0],
-    };
-    for &(cell, _) in list {
-        c.q = [c.q[0].min(cell[0]), c.q[1].max(cell[0])];
-        c.r = [c.r[0].min(cell[1]), c.r[1].max(cell[1])];
-    }
-    c
-}
-
-/// Whether `list` (in id order) is consecutive ids filling `cells` row by row.
-fn is_grid(list: &[([u32; 2], u32)], cells: Cells) -> bool {
-    let nq = u64::from(cells.q[1] - cells.q[0]) + 1;
-    let nr = u64::from(cells.r[1] - cells.r[0]) + 1;
-    if nq * nr != list.len() as u64 {
-        return false;
-    }
-    let first = list[0].1;
-    list.iter().enumerate().all(|(j, &(cell, id))| {
-        let j = j as u64;
-        u64::from(id) == u64::from(first) + j
-            && u64::from(cell[0]) == u64::from(cells.q[0]) + j / nr
-            && u64::from(cell[1]) == u64::from(cells.r[0]) + j % nr
-    })
-}
-
 /// The bucket of an angle: (−π, π] cut into [`BUCKETS`] equal parts.
 fn bucket_of(theta: f64) -> usize {
     let x = (wrap_angle(theta) + PI) / TAU * BUCKETS as f64;
@@ -576,31 +766,41 @@ fn bucket_of(theta: f64) -> usize {
 
 /// Every prototype filed under each bucket of its base face that its arc meets.
 fn buckets(protos: &[Proto], faces: usize, tau: f64) -> (Vec<u32>, Vec<u32>) {
-    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); faces * BUCKETS];
-    for (i, p) in protos.iter().enumerate() {
+    let width = TAU / BUCKETS as f64;
+    // (first bucket, how many) of each prototype's arc; then a counting sort by slot.
+    let spans: Vec<Option<(usize, usize)>> = protos
+        .iter()
+        .map(|p| {
+            let (centre, half) = p.arc(tau)?;
+            Some(if 2.0 * half >= TAU - 2.0 * width {
+                (0, BUCKETS)
+            } else {
+                let a = bucket_of(centre - half);
+                let b = bucket_of(centre + half);
+                (a, (b + BUCKETS - a) % BUCKETS + 1)
+            })
+        })
+        .collect();
+    let slots = |p: &Proto, (first, count): (usize, usize)| {
         let face = p.geometry.base_face() as usize;
-        let Some((centre, half)) = p.arc(tau) else {
-            continue;
-        };
-        let width = TAU / BUCKETS as f64;
-        let all = 2.0 * half >= TAU - 2.0 * width;
-        let (first, count) = if all {
-            (0, BUCKETS)
-        } else {
-            let a = bucket_of(centre - half);
-            let b = bucket_of(centre + half);
-            (a, (b + BUCKETS - a) % BUCKETS + 1)
-        };
-        for j in 0..count {
-            lists[face * BUCKETS + (first + j) % BUCKETS].push(i as u32);
+        (0..count).map(move |j| face * BUCKETS + (first + j) % BUCKETS)
+    };
+    let mut offsets = vec![0u32; faces * BUCKETS + 1];
+    for (p, span) in protos.iter().zip(&spans) {
+        for slot in span.iter().flat_map(|&s| slots(p, s)) {
+            offsets[slot + 1] += 1;
         }
     }
-    let mut offsets = Vec::with_capacity(lists.len() + 1);
-    let mut flat = Vec::new();
-    offsets.push(0);
-    for l in lists {
-        flat.extend_from_slice(&l);
-        offsets.push(flat.len() as u32);
+    for i in 0..faces * BUCKETS {
+        offsets[i + 1] += offsets[i];
+    }
+    let mut fill = offsets.clone();
+    let mut flat = vec![0u32; offsets[faces * BUCKETS] as usize];
+    for (i, (p, span)) in protos.iter().zip(&spans).enumerate() {
+        for slot in span.iter().flat_map(|&s| slots(p, s)) {
+            flat[fill[slot] as usize] = i as u32;
+            fill[slot] += 1;
+        }
     }
     (offsets, flat)
 }

@@ -37,7 +37,7 @@
 use crate::mesh::Polyhedron;
 use crate::pose::{wrap_angle, Pose};
 use crate::Gripper;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Point3, Vector3};
 use schemas::ConfigRecord;
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -173,6 +173,16 @@ pub enum RecordError {
         /// The object's number of faces.
         faces: usize,
     },
+    /// It puts a pin on a cell the gripper does not have.
+    #[error("it puts a pin on cell ({q}, {r}) of a {}x{} grid", grid[0], grid[1])]
+    NoSuchCell {
+        /// The cell's q.
+        q: u32,
+        /// The cell's r.
+        r: u32,
+        /// The gripper's grid.
+        grid: [u32; 2],
+    },
     /// One of its numbers is NaN or infinite.
     #[error("its {field} is not a finite number")]
     NotFinite {
@@ -202,6 +212,18 @@ impl ConfigGeometry {
         poly: &Polyhedron,
         gripper: &Gripper,
     ) -> Result<ConfigGeometry, RecordError> {
+        let centroid = |f: usize| (f < poly.faces().len()).then(|| poly.face_centroid(f));
+        ConfigGeometry::from_record_with(rec, poly, centroid, gripper)
+    }
+
+    /// [`Self::from_record`] with the base faces' centroids from `centroid` (the index
+    /// computes them once per face).
+    pub(crate) fn from_record_with(
+        rec: &ConfigRecord,
+        poly: &Polyhedron,
+        centroid: impl Fn(usize) -> Option<Point3<f64>>,
+        gripper: &Gripper,
+    ) -> Result<ConfigGeometry, RecordError> {
         let faces = poly.faces();
         let face = |f: u32| {
             faces.get(f as usize).ok_or(RecordError::NoSuchFace {
@@ -225,7 +247,12 @@ impl ConfigGeometry {
         // min(NaN, jaw_max) would be jaw_max: a NaN δ* must not pass for a capped one.
         finite("jaw_critical", !rec.jaw_critical.is_nan())?;
         let r = Matrix3::from_fn(|i, j| rec.rotation[i][j]);
-        let c = poly.face_centroid(rec.base_face as usize).coords;
+        let c = centroid(rec.base_face as usize)
+            .ok_or(RecordError::NoSuchFace {
+                face: rec.base_face,
+                faces: faces.len(),
+            })?
+            .coords;
         let usable = rec.jaw_usable(gripper.jaw_max);
         let mut pins = [PinPlane {
             normal: Vector3::zeros(),

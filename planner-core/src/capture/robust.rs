@@ -480,17 +480,21 @@ impl<'g> RobustPlanner<'g> {
                 pick = Some((value, id, k));
             }
         }
-        let (robustness, _, mut k) = pick?;
-        let mut path = vec![self.nodes[k]];
+        let (robustness, _, first) = pick?;
+        let mut k = first;
+        let mut path = Vec::with_capacity(d as usize + 1);
+        path.push(self.nodes[k]);
         let mut step_margins = Vec::with_capacity(d as usize);
         while k < last {
+            // Every node below the last layer has a step; `get` only keeps a broken
+            // invariant from panicking.
             let (next, m) = self.choice[k];
             k = next as usize;
-            path.push(self.nodes[k]);
+            path.push(*self.nodes.get(k)?);
             step_margins.push(m);
         }
         Some(Ok(RobustPlan {
-            start_margin: start_margins[self.node_of[path[0] as usize] as usize],
+            start_margin: start_margins[first],
             path,
             margins: step_margins,
             robustness,
