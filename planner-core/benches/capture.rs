@@ -142,7 +142,6 @@ fn benches(c: &mut Criterion) {
     };
     for &(way, labels) in ways {
         searcher.set_use_labels(labels);
-        planner.set_use_labels(labels);
         let mut i = 0;
         group.bench_function(format!("plan-plain/{way}"), |b| {
             b.iter(|| {
@@ -151,44 +150,42 @@ fn benches(c: &mut Criterion) {
                 searcher.plan(a, c, None).map(|p| p.steps())
             })
         });
-        let mut i = 0;
-        group.bench_function(format!("plan-robust/{way}"), |b| {
-            b.iter(|| {
-                i = (i + 1) % pairs.len();
-                let (a, c) = pairs[i];
-                planner.plan(a, c, &index).map(|p| p.steps())
-            })
-        });
-        // From a small box around a reachable start's pose.
-        let boxes: Vec<(PoseBox, u32)> = pairs
-            .iter()
-            .map(|&(a, c)| {
-                let p = of_record(&g.configs()[a as usize]);
-                (
-                    PoseBox::new(p, 0.5, 0.5, 2f64.to_radians()).expect("box"),
-                    c,
-                )
-            })
-            .collect();
-        let mut i = 0;
-        group.bench_function(format!("plan-robust-from-box/{way}"), |b| {
-            b.iter(|| {
-                i = (i + 1) % boxes.len();
-                let (bx, c) = &boxes[i];
-                planner.plan_from_box(bx, &[*c], &index).map(|p| p.steps())
-            })
-        });
     }
-    planner.set_use_labels(true);
-    let (mut dag_steps, mut plain_steps) = (0usize, 0usize);
-    for &(a, c) in pairs.iter().take(500) {
-        plain_steps += planner.plan(a, c, &index).map_or(0, |p| p.steps());
-        dag_steps += 1;
-    }
+    let mut i = 0;
+    group.bench_function("plan-robust", |b| {
+        b.iter(|| {
+            i = (i + 1) % pairs.len();
+            let (a, c) = pairs[i];
+            planner.plan(a, c, &index).map(|p| p.steps())
+        })
+    });
+    // From a small box around a reachable start's pose.
+    let boxes: Vec<(PoseBox, u32)> = pairs
+        .iter()
+        .map(|&(a, c)| {
+            let p = of_record(&g.configs()[a as usize]);
+            (
+                PoseBox::new(p, 0.5, 0.5, 2f64.to_radians()).expect("box"),
+                c,
+            )
+        })
+        .collect();
+    let mut i = 0;
+    group.bench_function("plan-robust-from-box", |b| {
+        b.iter(|| {
+            i = (i + 1) % boxes.len();
+            let (bx, c) = &boxes[i];
+            planner.plan_from_box(bx, &[*c], &index).map(|p| p.steps())
+        })
+    });
+    let steps: usize = pairs
+        .iter()
+        .map(|&(a, c)| planner.plan(a, c, &index).map_or(0, |p| p.steps()))
+        .sum();
     eprintln!(
-        "plans: mean {:.2} steps over {} pairs",
-        plain_steps as f64 / dag_steps as f64,
-        dag_steps
+        "plans: mean {:.2} steps over {} reachable pairs",
+        steps as f64 / pairs.len() as f64,
+        pairs.len()
     );
     group.finish();
 }

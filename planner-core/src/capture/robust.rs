@@ -1,40 +1,40 @@
 //! Robust plans: among the plans with the fewest steps, one whose least step margin is
 //! largest (`model.md`, "Capture and robustness").
 //!
-//! Every shortest plan runs in the *shortest-path DAG*: with `D` the fewest steps from a
-//! start to a goal and `dg(v)` the fewest from `v` to a goal, a step `v -> w` lies on a
-//! shortest plan exactly when `v` is on one and `dg(w) = dg(v) − 1`. The planner lays
-//! that DAG out layer by layer from the starts (layer `L` holds the vertices `L` steps
-//! from a start and `D − L` from a goal), then takes the max-min backwards:
+//! Every shortest plan runs in the *shortest-path DAG*: with `D` the fewest steps from
+//! the starts to the goals, `ds(v)` the fewest from a start to `v` and `dg(v)` from `v`
+//! to a goal, the DAG's vertices are those with `ds + dg = D`, in layers by `ds`, and
+//! its steps the edges from one layer to the next. The max-min is taken backwards:
 //!
 //! ```text
 //! best(goal) = +∞,   best(v) = max over DAG steps v -> w of min(margin(v -> w), best(w))
 //! ```
 //!
 //! and from the starts, `min(start margin, best(s))`. Each choice is exact (the
-//! bottleneck value of a path is the min of its first step and the rest), so the plan
-//! read off the maximising steps is a shortest plan of largest robustness; ties go to
-//! the smaller id, at the start and at every step.
+//! bottleneck of a path is the min of its first step and the rest), so the plan read off
+//! the maximising steps is a shortest plan of largest robustness; ties go to the smaller
+//! id, at the start and at every step.
 //!
-//! `dg` comes from the distance labels when the graph has them and the goal set is small
-//! (a label merge per vertex the DAG's layers look at, memoised), else from one
-//! breadth-first search backwards from the goals, stopped at the level of the nearest
-//! start and confined to the SCCs a plan can pass. The DAG is walked along the graph's
-//! own edges only, so every plan is a real path whatever the labels hold; if they
-//! disagree with the edges (a damaged file) the search answers instead.
+//! **Finding the DAG.** A breadth-first search forwards from the starts and one
+//! backwards from the goals, each level completed, the smaller frontier expanded first
+//! and both confined to the SCCs a plan can pass (as [`Searcher`]'s search is). The
+//! first level at which the two meet gives `D = df + db`, and its meeting vertices all
+//! have `ds = df` and `dg = db` exactly (a meeting below either depth would have been
+//! found a level earlier) — the *seam*, which every shortest plan crosses once. From the
+//! seam the DAG is unrolled along the marks: backwards to predecessors one forward level
+//! lower, forwards to successors one backward level lower. So the work is two balls of
+//! about radius D/2, as for a plain plan by search, and no search goes past the seam's
+//! level.
 //!
-//! Cost against the plain plan (`cargo bench -p planner-core --bench capture`): see
-//! the figures in the crate docs of [`super`]'s benchmark; the layers look at every
-//! successor of every DAG vertex, and each look is a label merge (about as much as one
-//! plain labelled plan) or, by search, one ball of radius D around the goals.
+//! Distance labels do not help here: they give `D` at once, but telling which of a DAG
+//! vertex's successors lie on it takes a label merge per successor, and on the default
+//! graph (35 DAG vertices and 300 successors a query) that cost about twice these two
+//! searches. Measured figures are in `cargo bench -p planner-core --bench capture`.
 
 use super::index::CaptureIndex;
 use super::margin::PoseBox;
 use crate::graph_file::Graph;
 use crate::search::{PlanError, Searcher, Unreachable};
-
-/// Label lookups cost one merge per goal; past this many goals one search is cheaper.
-const LABEL_GOALS: usize = 4;
 
 /// A start of a robust plan: a configuration and the margin with which the object
 /// reaches it (the box's margin for a capture; `+∞` for a configuration the object is
@@ -120,7 +120,7 @@ impl From<PlanError> for RobustError {
     }
 }
 
-/// One step of the DAG: node indices into the layer list and the step's margin.
+/// A step of the DAG between two of its nodes (indices into the node list).
 #[derive(Clone, Copy)]
 struct DagStep {
     from: u32,
@@ -128,60 +128,64 @@ struct DagStep {
     margin: f64,
 }
 
+/// A vertex's mark in one search: valid when `stamp` is the query's generation.
+#[derive(Clone, Copy, Default)]
+struct Mark {
+    stamp: u32,
+    dist: u32,
+}
+
 /// Robust plans on one graph, reusing its scratch memory across queries (generation
 /// stamps, as in [`Searcher`]: no query clears anything).
 pub struct RobustPlanner<'g> {
     graph: &'g Graph,
     searcher: Searcher<'g>,
-    use_labels: bool,
     generation: u32,
-    /// `dg` known for this generation.
-    dg_stamp: Vec<u32>,
-    dg: Vec<u32>,
-    goal_stamp: Vec<u32>,
-    start_stamp: Vec<u32>,
-    /// Index into `nodes` for this generation.
-    node_stamp: Vec<u32>,
-    node_of: Vec<u32>,
+    fwd: Vec<Mark>,
+    bwd: Vec<Mark>,
+    /// The start's margin (best over repeats) where `fwd` says distance 0.
+    start_margin: Vec<f64>,
+    /// Index into `nodes`, valid when `stamp` is current.
+    node: Vec<Mark>,
     nodes: Vec<u32>,
-    /// `nodes[layer_start[L]..layer_start[L + 1]]` is layer L.
-    layer_start: Vec<usize>,
-    steps: Vec<DagStep>,
+    /// Layer `L` of the DAG is `nodes[layers[L].0..layers[L].1]`.
+    layers: Vec<(usize, usize)>,
+    /// Steps found unrolling towards the starts (from-layers decreasing) and towards the
+    /// goals (from-layers increasing).
+    steps_down: Vec<DagStep>,
+    steps_up: Vec<DagStep>,
     best: Vec<f64>,
     choice: Vec<(u32, f64)>,
-    frontier: Vec<u32>,
+    fwd_frontier: Vec<u32>,
+    bwd_frontier: Vec<u32>,
     next: Vec<u32>,
+    seam: Vec<u32>,
 }
 
 impl<'g> RobustPlanner<'g> {
-    /// A planner for `graph`, with scratch for its size.
+    /// A planner for `graph`, with scratch for its size (about 40 bytes a
+    /// configuration).
     pub fn new(graph: &'g Graph) -> RobustPlanner<'g> {
         let n = graph.len();
         RobustPlanner {
             graph,
             searcher: Searcher::new(graph),
-            use_labels: true,
             generation: 0,
-            dg_stamp: vec![0; n],
-            dg: vec![0; n],
-            goal_stamp: vec![0; n],
-            start_stamp: vec![0; n],
-            node_stamp: vec![0; n],
-            node_of: vec![0; n],
+            fwd: vec![Mark::default(); n],
+            bwd: vec![Mark::default(); n],
+            start_margin: vec![f64::NEG_INFINITY; n],
+            node: vec![Mark::default(); n],
             nodes: Vec::new(),
-            layer_start: Vec::new(),
-            steps: Vec::new(),
+            layers: Vec::new(),
+            steps_down: Vec::new(),
+            steps_up: Vec::new(),
             best: Vec::new(),
             choice: Vec::new(),
-            frontier: Vec::new(),
+            fwd_frontier: Vec::new(),
+            bwd_frontier: Vec::new(),
             next: Vec::new(),
+            seam: Vec::new(),
         }
-    }
-
-    /// Whether distances come from the file's distance labels when it has them (the
-    /// default) or always from a search. Benchmarks and tests compare the two.
-    pub fn set_use_labels(&mut self, on: bool) {
-        self.use_labels = on;
     }
 
     /// The graph planned on.
@@ -230,7 +234,7 @@ impl<'g> RobustPlanner<'g> {
 
     /// The general query: a shortest plan from any of `starts` to any of `goals` (the
     /// fewest steps first), of largest robustness `min(start margin, step margins)`,
-    /// steps scored by `margins`.
+    /// steps scored by `margins`. A start listed twice counts with its larger margin.
     pub fn plan_with(
         &mut self,
         starts: &[Start],
@@ -255,203 +259,188 @@ impl<'g> RobustPlanner<'g> {
         if let ([s], [g]) = (starts, goals) {
             self.searcher.check_reachable(s.id, *g)?;
         }
-        if self.use_labels && self.graph.has_labels() && goals.len() <= LABEL_GOALS {
-            let gen = self.begin(starts, goals);
-            if let Some(plan) = self.layered(gen, starts, goals, margins, true) {
-                return plan;
-            }
-            tracing::warn!(
-                file = %self.graph.path().display(),
-                "the distance labels disagree with the edges; searching"
-            );
-        }
-        // A new generation: what the labels said must not pass for the search's marks.
-        let gen = self.begin(starts, goals);
-        self.backward_search(gen, starts, goals);
-        match self.layered(gen, starts, goals, margins, false) {
-            Some(plan) => plan,
-            None => Err(Unreachable::NotReachable.into()),
-        }
-    }
-
-    /// A new generation with the goals and starts marked.
-    fn begin(&mut self, starts: &[Start], goals: &[u32]) -> u32 {
         let gen = self.next_generation();
-        for &g in goals {
-            self.goal_stamp[g as usize] = gen;
-        }
-        for s in starts {
-            self.start_stamp[s.id as usize] = gen;
-        }
-        gen
+        let (df, d) = self
+            .meet(gen, starts, goals)
+            .ok_or(Unreachable::NotReachable)?;
+        self.unroll(gen, df, d, margins);
+        self.best_plan(d).ok_or(Unreachable::NotReachable.into())
     }
 
     fn next_generation(&mut self) -> u32 {
         if self.generation == u32::MAX {
-            for v in [
-                &mut self.dg_stamp,
-                &mut self.goal_stamp,
-                &mut self.start_stamp,
-                &mut self.node_stamp,
-            ] {
-                v.fill(0);
-            }
+            // Stamps from 2^32 - 1 queries ago would look current again: start afresh.
+            self.fwd.fill(Mark::default());
+            self.bwd.fill(Mark::default());
+            self.node.fill(Mark::default());
             self.generation = 0;
         }
         self.generation += 1;
         self.generation
     }
 
-    /// Breadth-first search backwards from the goals, level by level, until a level holds
-    /// a start (that level completed): `dg` for every vertex within it.
-    fn backward_search(&mut self, gen: u32, starts: &[Start], goals: &[u32]) {
+    /// The two searches, up to the first level at which they meet: `(df, D)`, with the
+    /// meeting vertices (all at `ds = df`, `dg = D − df`) in `self.seam`; `None` when
+    /// no start reaches a goal.
+    fn meet(&mut self, gen: u32, starts: &[Start], goals: &[u32]) -> Option<(u32, u32)> {
         let g = self.graph;
         let scc = g.scc_ids();
-        // SCC ids never decrease along an edge: a plan never visits an SCC below its
-        // start's.
-        let lo = starts.iter().map(|s| scc[s.id as usize]).min().unwrap_or(0);
-        self.frontier.clear();
-        let mut found = false;
-        for &v in goals {
-            if self.dg_stamp[v as usize] != gen {
-                self.dg_stamp[v as usize] = gen;
-                self.dg[v as usize] = 0;
-                self.frontier.push(v);
-                found |= self.start_stamp[v as usize] == gen;
+        // SCC ids never decrease along an edge, so no plan leaves [lo, hi].
+        let lo = starts.iter().map(|s| scc[s.id as usize]).min()?;
+        let hi = goals.iter().map(|&v| scc[v as usize]).max()?;
+        self.seam.clear();
+        self.fwd_frontier.clear();
+        self.bwd_frontier.clear();
+        for s in starts {
+            let v = s.id as usize;
+            if self.fwd[v].stamp != gen {
+                self.fwd[v] = Mark {
+                    stamp: gen,
+                    dist: 0,
+                };
+                self.start_margin[v] = f64::NEG_INFINITY;
+                self.fwd_frontier.push(s.id);
             }
+            self.start_margin[v] = self.start_margin[v].max(nan_low(s.margin));
         }
-        let mut level = 0;
-        while !found && !self.frontier.is_empty() {
-            level += 1;
-            self.next.clear();
-            for &u in &self.frontier {
-                for &p in g.predecessors(u) {
-                    let pi = p as usize;
-                    if scc[pi] < lo || self.dg_stamp[pi] == gen {
-                        continue;
-                    }
-                    self.dg_stamp[pi] = gen;
-                    self.dg[pi] = level;
-                    found |= self.start_stamp[pi] == gen;
-                    self.next.push(p);
+        for &t in goals {
+            let v = t as usize;
+            if self.bwd[v].stamp != gen {
+                self.bwd[v] = Mark {
+                    stamp: gen,
+                    dist: 0,
+                };
+                self.bwd_frontier.push(t);
+                if self.fwd[v].stamp == gen {
+                    self.seam.push(t);
                 }
             }
-            std::mem::swap(&mut self.frontier, &mut self.next);
         }
-    }
-
-    /// `dg(v)`, from the labels (memoised) or from the search's marks (`u32::MAX`: more
-    /// than the search went, or no path).
-    fn dg(&mut self, gen: u32, v: u32, goals: &[u32], labels: bool) -> u32 {
-        let vi = v as usize;
-        if self.dg_stamp[vi] == gen {
-            return self.dg[vi];
-        }
-        if !labels {
-            return u32::MAX;
-        }
-        let d = if self.goal_stamp[vi] == gen {
-            0
-        } else {
-            match self.graph.labels() {
-                Some(l) => goals
-                    .iter()
-                    .filter_map(|&g| l.meet(l.lists(v, g)).map(|m| m.steps()))
-                    .min()
-                    .unwrap_or(u32::MAX),
-                None => u32::MAX,
-            }
-        };
-        self.dg_stamp[vi] = gen;
-        self.dg[vi] = d;
-        d
-    }
-
-    /// Lays out the DAG, takes the max-min and reads off the plan. `None` when the DAG
-    /// does not reach a goal although `dg` said it would (labels that disagree with the
-    /// edges; by search it cannot happen).
-    fn layered(
-        &mut self,
-        gen: u32,
-        starts: &[Start],
-        goals: &[u32],
-        margins: &impl StepMargin,
-        labels: bool,
-    ) -> Option<Result<RobustPlan, RobustError>> {
-        let mut d = u32::MAX;
-        for s in starts {
-            d = d.min(self.dg(gen, s.id, goals, labels));
-        }
-        if d == u32::MAX {
-            // By labels an exact "no plan"; by search, the search ran dry.
-            return Some(Err(Unreachable::NotReachable.into()));
-        }
-        self.nodes.clear();
-        self.layer_start.clear();
-        self.steps.clear();
-        self.best.clear();
-        self.choice.clear();
-        self.layer_start.push(0);
-        // Layer 0: the starts at distance d, each once with its best margin.
-        for s in starts {
-            if self.dg(gen, s.id, goals, labels) != d {
-                continue;
-            }
-            let si = s.id as usize;
-            let m = nan_low(s.margin);
-            if self.node_stamp[si] == gen {
-                let k = self.node_of[si] as usize;
-                self.best[k] = self.best[k].max(m);
-            } else {
-                self.node_stamp[si] = gen;
-                self.node_of[si] = self.nodes.len() as u32;
-                self.nodes.push(s.id);
-                self.best.push(m);
-            }
-        }
-        self.layer_start.push(self.nodes.len());
-        // The start margins are kept aside: `best` is reused for the max-min below.
-        let start_margins: Vec<f64> = self.best.clone();
-        for level in 0..d {
-            let want = d - level - 1;
-            let (a, b) = (self.layer_start[level as usize], self.nodes.len());
-            for k in a..b {
-                let v = self.nodes[k];
-                for &w in self.graph.successors(v) {
-                    let wi = w as usize;
-                    let on = if want == 0 {
-                        self.goal_stamp[wi] == gen
-                    } else {
-                        self.goal_stamp[wi] != gen && self.dg(gen, w, goals, labels) == want
-                    };
-                    if !on {
-                        continue;
-                    }
-                    if self.node_stamp[wi] != gen {
-                        self.node_stamp[wi] = gen;
-                        self.node_of[wi] = self.nodes.len() as u32;
-                        self.nodes.push(w);
-                    }
-                    self.steps.push(DagStep {
-                        from: k as u32,
-                        to: self.node_of[wi],
-                        margin: nan_low(margins.step_margin(v, w)),
-                    });
-                }
-            }
-            if self.nodes.len() == b {
+        let (mut df, mut db) = (0u32, 0u32);
+        while self.seam.is_empty() {
+            if self.fwd_frontier.is_empty() || self.bwd_frontier.is_empty() {
                 return None;
             }
-            self.layer_start.push(self.nodes.len());
+            self.next.clear();
+            if self.fwd_frontier.len() <= self.bwd_frontier.len() {
+                df += 1;
+                for &u in &self.fwd_frontier {
+                    for &v in g.successors(u) {
+                        let vi = v as usize;
+                        if scc[vi] > hi || self.fwd[vi].stamp == gen {
+                            continue;
+                        }
+                        self.fwd[vi] = Mark {
+                            stamp: gen,
+                            dist: df,
+                        };
+                        if self.bwd[vi].stamp == gen {
+                            self.seam.push(v);
+                        }
+                        self.next.push(v);
+                    }
+                }
+                std::mem::swap(&mut self.fwd_frontier, &mut self.next);
+            } else {
+                db += 1;
+                for &u in &self.bwd_frontier {
+                    for &v in g.predecessors(u) {
+                        let vi = v as usize;
+                        if scc[vi] < lo || self.bwd[vi].stamp == gen {
+                            continue;
+                        }
+                        self.bwd[vi] = Mark {
+                            stamp: gen,
+                            dist: db,
+                        };
+                        if self.fwd[vi].stamp == gen {
+                            self.seam.push(v);
+                        }
+                        self.next.push(v);
+                    }
+                }
+                std::mem::swap(&mut self.bwd_frontier, &mut self.next);
+            }
         }
+        Some((df, df + db))
+    }
 
-        // Max-min backwards: steps were appended layer by layer, so in reverse every
-        // step's end is final before its start is looked at.
+    /// Adds `v` to the DAG (layer being built) if it is not there yet; its node index.
+    fn add_node(&mut self, gen: u32, v: u32) -> u32 {
+        let m = &mut self.node[v as usize];
+        if m.stamp != gen {
+            *m = Mark {
+                stamp: gen,
+                dist: self.nodes.len() as u32,
+            };
+            self.nodes.push(v);
+        }
+        m.dist
+    }
+
+    /// Lays out the DAG from the seam (layer `df`): towards the starts along the forward
+    /// marks, towards the goals along the backward ones, scoring every step.
+    fn unroll(&mut self, gen: u32, df: u32, d: u32, margins: &impl StepMargin) {
+        let g = self.graph;
+        self.nodes.clear();
+        self.steps_down.clear();
+        self.steps_up.clear();
+        self.layers.clear();
+        self.layers.resize(d as usize + 1, (0, 0));
+        let mut seam = std::mem::take(&mut self.seam);
+        seam.sort_unstable();
+        for &v in &seam {
+            self.add_node(gen, v);
+        }
+        self.seam = seam;
+        self.layers[df as usize] = (0, self.nodes.len());
+        for layer in (1..=df).rev() {
+            let (a, b) = self.layers[layer as usize];
+            for k in a..b {
+                let v = self.nodes[k];
+                for &p in g.predecessors(v) {
+                    let m = self.fwd[p as usize];
+                    if m.stamp == gen && m.dist == layer - 1 {
+                        let from = self.add_node(gen, p);
+                        self.steps_down.push(DagStep {
+                            from,
+                            to: k as u32,
+                            margin: nan_low(margins.step_margin(p, v)),
+                        });
+                    }
+                }
+            }
+            self.layers[layer as usize - 1] = (b, self.nodes.len());
+        }
+        for layer in df..d {
+            let (a, b) = self.layers[layer as usize];
+            let want = d - layer - 1;
+            let start = self.nodes.len();
+            for k in a..b {
+                let v = self.nodes[k];
+                for &w in g.successors(v) {
+                    let m = self.bwd[w as usize];
+                    if m.stamp == gen && m.dist == want {
+                        let to = self.add_node(gen, w);
+                        self.steps_up.push(DagStep {
+                            from: k as u32,
+                            to,
+                            margin: nan_low(margins.step_margin(v, w)),
+                        });
+                    }
+                }
+            }
+            self.layers[layer as usize + 1] = (start, self.nodes.len());
+        }
+    }
+
+    /// The max-min over the DAG laid out by [`Self::unroll`] and the plan it picks.
+    fn best_plan(&mut self, d: u32) -> Option<RobustPlan> {
         let len = self.nodes.len();
-        let last = self.layer_start[d as usize];
+        let (goal_a, goal_b) = self.layers[d as usize];
         self.best.clear();
         self.best.extend((0..len).map(|k| {
-            if k >= last {
+            if (goal_a..goal_b).contains(&k) {
                 f64::INFINITY
             } else {
                 f64::NEG_INFINITY
@@ -459,46 +448,48 @@ impl<'g> RobustPlanner<'g> {
         }));
         self.choice.clear();
         self.choice.resize(len, (u32::MAX, f64::NAN));
-        for step in self.steps.iter().rev() {
+        // From the goals' side back: every step's end is final before its start is seen.
+        let order = self.steps_up.iter().rev().chain(self.steps_down.iter());
+        for step in order {
             let (v, w) = (step.from as usize, step.to as usize);
             let value = step.margin.min(self.best[w]);
+            let (c, _) = self.choice[v];
             let better = value > self.best[v]
                 || (value == self.best[v]
-                    && (self.choice[v].0 == u32::MAX
-                        || self.nodes[w] < self.nodes[self.choice[v].0 as usize]));
+                    && (c == u32::MAX || self.nodes[w] < self.nodes[c as usize]));
             if better {
                 self.best[v] = value;
                 self.choice[v] = (step.to, step.margin);
             }
         }
         // The start: the largest min(start margin, best), then the smallest id.
+        let (a, b) = self.layers[0];
         let mut pick: Option<(f64, u32, usize)> = None;
-        for (k, &m) in start_margins.iter().enumerate() {
-            let value = m.min(self.best[k]);
+        for k in a..b {
             let id = self.nodes[k];
+            let value = self.start_margin[id as usize].min(self.best[k]);
             if pick.is_none_or(|(pv, pid, _)| value > pv || (value == pv && id < pid)) {
                 pick = Some((value, id, k));
             }
         }
-        let (robustness, _, first) = pick?;
-        let mut k = first;
+        let (robustness, first, mut k) = pick?;
         let mut path = Vec::with_capacity(d as usize + 1);
-        path.push(self.nodes[k]);
-        let mut step_margins = Vec::with_capacity(d as usize);
-        while k < last {
-            // Every node below the last layer has a step; `get` only keeps a broken
+        path.push(first);
+        let mut margins = Vec::with_capacity(d as usize);
+        for _ in 0..d {
+            // Every node below the goals' layer has a step; `get` only keeps a broken
             // invariant from panicking.
             let (next, m) = self.choice[k];
             k = next as usize;
             path.push(*self.nodes.get(k)?);
-            step_margins.push(m);
+            margins.push(m);
         }
-        Some(Ok(RobustPlan {
-            start_margin: start_margins[first],
+        Some(RobustPlan {
+            start_margin: self.start_margin[first as usize],
             path,
-            margins: step_margins,
+            margins,
             robustness,
-        }))
+        })
     }
 }
 
