@@ -151,14 +151,6 @@ fn benches(c: &mut Criterion) {
             })
         });
     }
-    let mut i = 0;
-    group.bench_function("plan-robust", |b| {
-        b.iter(|| {
-            i = (i + 1) % pairs.len();
-            let (a, c) = pairs[i];
-            planner.plan(a, c, &index).map(|p| p.steps())
-        })
-    });
     // From a small box around a reachable start's pose.
     let boxes: Vec<(PoseBox, u32)> = pairs
         .iter()
@@ -170,14 +162,26 @@ fn benches(c: &mut Criterion) {
             )
         })
         .collect();
-    let mut i = 0;
-    group.bench_function("plan-robust-from-box", |b| {
-        b.iter(|| {
-            i = (i + 1) % boxes.len();
-            let (bx, c) = &boxes[i];
-            planner.plan_from_box(bx, &[*c], &index).map(|p| p.steps())
-        })
-    });
+    for &(way, labels) in ways {
+        planner.set_use_labels(labels);
+        let mut i = 0;
+        group.bench_function(format!("plan-robust/{way}"), |b| {
+            b.iter(|| {
+                i = (i + 1) % pairs.len();
+                let (a, c) = pairs[i];
+                planner.plan(a, c, &index).map(|p| p.steps())
+            })
+        });
+        let mut i = 0;
+        group.bench_function(format!("plan-robust-from-box/{way}"), |b| {
+            b.iter(|| {
+                i = (i + 1) % boxes.len();
+                let (bx, c) = &boxes[i];
+                planner.plan_from_box(bx, &[*c], &index).map(|p| p.steps())
+            })
+        });
+    }
+    planner.set_use_labels(true);
     let steps: usize = pairs
         .iter()
         .map(|&(a, c)| planner.plan(a, c, &index).map_or(0, |p| p.steps()))

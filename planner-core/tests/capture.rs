@@ -783,9 +783,10 @@ fn robust_plans_on_random_graphs_are_the_exhaustive_best() {
         let (_dir, graph) = random_graph(seed, n, 0.12 + 0.02 * (seed % 4) as f64);
         let margin = edge_margin(seed);
         let mut rng = StdRng::seed_from_u64(100 + seed);
-        // Twice on one planner: the second round runs over the first one's marks.
+        // With labels, then by search on the same planner (over the first round's marks).
         let mut planner = RobustPlanner::new(&graph);
-        for _round in 0..2 {
+        for labels in [true, false] {
+            planner.set_use_labels(labels);
             for a in 0..n as u32 {
                 for b in 0..n as u32 {
                     let start = [Start {
@@ -925,7 +926,8 @@ fn robust_plans_on_the_default_graph_are_shortest_and_no_less_robust() {
             .windows(2)
             .map(|w| f.index.margin_of_step(w[0], w[1]).expect("edge"))
             .fold(f64::INFINITY, f64::min);
-        {
+        for labels in [true, false] {
+            planner.set_use_labels(labels);
             let p = planner.plan(a, b, &f.index).expect("a plan");
             assert_eq!(p.steps(), plain.steps());
             assert!(p

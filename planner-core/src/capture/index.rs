@@ -216,16 +216,27 @@ struct Proto {
     geometry: ConfigGeometry,
     /// Pin cells relative to pin 0.
     rel: [[i64; 2]; 3],
-    /// Gripper positions of the pins with pin 0 at cell (0, 0).
-    rel_xy: [(f64, f64); 3],
-    /// `w_z P_z + e − ρ` of each pin (does not depend on the shift).
-    k: [f64; 3],
-    /// `G/Λ = a0 + ac cos φ + as sin φ` (φ = θ − θ_b); `None` when the pins' normals do
-    /// not positively span the plane (not from an immobilizing configuration): then no
-    /// window bounds the shifts and every member is evaluated.
-    range: Option<[f64; 3]>,
+    /// Where its shifts can capture; `None` when the pins' normals do not positively
+    /// span the plane (no immobilizing configuration does that): then every member is
+    /// evaluated.
+    shape: Option<Shape>,
     cells: Cells,
     members: Members,
+}
+
+/// The triangle Δ of a prototype as a function of φ = θ − θ_b, for pin 0 at cell (0, 0).
+///
+/// Line i is `u_i · t <= c_i` with `u_i = Rz(φ) h_i` (h_i the horizontal part of w_i),
+/// that is `h_i · t' <= c_i` for `t' = Rz(−φ) t`, and `c_i = K_i + α_i cos φ + β_i sin φ`
+/// is affine in (cos φ, sin φ). So each corner of Δ in the turned frame is
+/// `V0 + cos φ V1 + sin φ V2` with fixed vectors, and a query turns three points back
+/// instead of solving three 2x2 systems.
+#[derive(Clone, Debug)]
+struct Shape {
+    /// `G/Λ = a0 + ac cos φ + as sin φ`.
+    range: [f64; 3],
+    /// Per corner `[V0x, V0y, V1x, V1y, V2x, V2y]`.
+    corners: [[f64; 6]; 3],
 }
 
 /// One configuration: its prototype, pin 0's cell and its own pose (for step margins).
@@ -629,43 +640,34 @@ impl CaptureIndex {
     /// `(cos, sin)` of θ − θ_b; `None` when none can.
     fn window(&self, proto: &Proto, (c, s): (f64, f64), t: Pose) -> Option<Cells> {
         let tau = self.tolerance;
-        let Some([a0, ac, as_]) = proto.range else {
+        let Some(shape) = &proto.shape else {
             return Some(proto.cells);
         };
+        let [a0, ac, as_] = shape.range;
         if a0 + ac * c + as_ * s < -tau {
             return None;
         }
-        let pins = proto.geometry.pins();
-        let mut u = [(0.0, 0.0); 3];
-        let mut rhs = [0.0; 3];
-        for i in 0..3 {
-            let (a, b) = (pins[i].normal.x, pins[i].normal.y);
-            u[i] = (c * a - s * b, s * a + c * b);
-            rhs[i] = u[i].0 * proto.rel_xy[i].0 + u[i].1 * proto.rel_xy[i].1 + proto.k[i];
-        }
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for (i, j) in [(0, 1), (1, 2), (2, 0)] {
-            let det = u[i].0 * u[j].1 - u[i].1 * u[j].0;
-            let vx = (rhs[i] * u[j].1 - rhs[j] * u[i].1) / det;
-            let vy = (u[i].0 * rhs[j] - u[j].0 * rhs[i]) / det;
-            if !(vx.is_finite() && vy.is_finite()) {
-                return Some(proto.cells);
-            }
-            lo = [lo[0].min(vx), lo[1].min(vy)];
-            hi = [hi[0].max(vx), hi[1].max(vy)];
+        for v in &shape.corners {
+            // The corner in the frame turned by −φ, then turned back.
+            let x = v[0] + c * v[2] + s * v[4];
+            let y = v[1] + c * v[3] + s * v[5];
+            let (x, y) = (c * x - s * y, s * x + c * y);
+            lo = [lo[0].min(x), lo[1].min(y)];
+            hi = [hi[0].max(x), hi[1].max(y)];
         }
         let pitch = self.gripper.pitch;
         let axis = |centre: f64, lo: f64, hi: f64, cells: [u32; 2]| -> Option<[u32; 2]> {
-            // The corners carry the rounding of a 2x2 solve; τ covers it several times
-            // over for any triangle whose sides are not nearly parallel.
+            // The corners carry a few roundings of their coordinates; τ covers them many
+            // times over.
             let slack = tau + 1e-12 * (centre.abs() + lo.abs() + hi.abs());
-            let first = ((centre - hi - slack) / pitch)
-                .ceil()
-                .max(f64::from(cells[0]));
-            let last = ((centre - lo + slack) / pitch)
-                .floor()
-                .min(f64::from(cells[1]));
-            (first <= last).then(|| [first as u32, last as u32])
+            let (from, to) = ((centre - hi - slack) / pitch, (centre - lo + slack) / pitch);
+            if !(from.is_finite() && to.is_finite()) {
+                return Some(cells);
+            }
+            let first = ceil_to(from).max(i64::from(cells[0]));
+            let last = floor_to(to).min(i64::from(cells[1]));
+            (first <= last).then_some([first as u32, last as u32])
         };
         Some(Cells {
             q: axis(t.x, lo[0], hi[0], proto.cells.q)?,
@@ -711,23 +713,39 @@ impl Proto {
             lambda = lambda.map(|l| -l);
         }
         let total: f64 = lambda.iter().sum();
-        let range = (lambda.iter().all(|&l| l > 0.0) && total.is_finite()).then(|| {
+        let alpha: [f64; 3] = std::array::from_fn(|i| h[i].0 * rel_xy[i].0 + h[i].1 * rel_xy[i].1);
+        let beta: [f64; 3] = std::array::from_fn(|i| h[i].0 * rel_xy[i].1 - h[i].1 * rel_xy[i].0);
+        let shape = (lambda.iter().all(|&l| l > 0.0) && total.is_finite()).then(|| {
             let mut g = [0.0; 3];
             for i in 0..3 {
-                let (a, b) = h[i];
-                let (px, py) = rel_xy[i];
                 g[0] += lambda[i] * k[i];
-                g[1] += lambda[i] * (a * px + b * py);
-                g[2] += lambda[i] * (a * py - b * px);
+                g[1] += lambda[i] * alpha[i];
+                g[2] += lambda[i] * beta[i];
             }
-            g.map(|v| v / total)
+            let corners = [(0, 1), (1, 2), (2, 0)].map(|(i, j)| {
+                // [h_i; h_j]⁻¹ applied to the pairs (K, α, β); its determinant is ±λ of
+                // the third pin, not 0.
+                let det = h[i].0 * h[j].1 - h[i].1 * h[j].0;
+                let solve = |ci: f64, cj: f64| {
+                    (
+                        (h[j].1 * ci - h[i].1 * cj) / det,
+                        (h[i].0 * cj - h[j].0 * ci) / det,
+                    )
+                };
+                let v0 = solve(k[i], k[j]);
+                let v1 = solve(alpha[i], alpha[j]);
+                let v2 = solve(beta[i], beta[j]);
+                [v0.0, v0.1, v1.0, v1.1, v2.0, v2.1]
+            });
+            Shape {
+                range: g.map(|v| v / total),
+                corners,
+            }
         });
         Proto {
             geometry,
             rel,
-            rel_xy,
-            k,
-            range,
+            shape,
             cells: Cells {
                 q: [0, 0],
                 r: [0, 0],
@@ -740,7 +758,11 @@ impl Proto {
     /// anything: `G/Λ >= −τ`, widened by [`ARC_SLACK`]. `None`: none; a half-width of π:
     /// all.
     fn arc(&self, tau: f64) -> Option<(f64, f64)> {
-        let Some([a0, ac, as_]) = self.range else {
+        let Some(Shape {
+            range: [a0, ac, as_],
+            ..
+        }) = self.shape
+        else {
             return Some((0.0, PI));
         };
         let r = ac.hypot(as_);
@@ -754,6 +776,27 @@ impl Proto {
         }
         let half = if kappa <= -1.0 { PI } else { kappa.acos() };
         Some((theta + as_.atan2(ac), (half + ARC_SLACK).min(PI)))
+    }
+}
+
+/// `ceil(v)` as an integer for a finite `v` (saturating far out of range), without the
+/// library call `f64::ceil` is on the baseline x86-64 target.
+fn ceil_to(v: f64) -> i64 {
+    let t = v as i64;
+    if (t as f64) < v {
+        t.saturating_add(1)
+    } else {
+        t
+    }
+}
+
+/// `floor(v)` as an integer for a finite `v` (saturating far out of range).
+fn floor_to(v: f64) -> i64 {
+    let t = v as i64;
+    if (t as f64) > v {
+        t.saturating_sub(1)
+    } else {
+        t
     }
 }
 

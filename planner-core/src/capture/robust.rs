@@ -15,26 +15,48 @@
 //! the maximising steps is a shortest plan of largest robustness; ties go to the smaller
 //! id, at the start and at every step.
 //!
-//! **Finding the DAG.** A breadth-first search forwards from the starts and one
-//! backwards from the goals, each level completed, the smaller frontier expanded first
-//! and both confined to the SCCs a plan can pass (as [`Searcher`]'s search is). The
-//! first level at which the two meet gives `D = df + db`, and its meeting vertices all
-//! have `ds = df` and `dg = db` exactly (a meeting below either depth would have been
-//! found a level earlier) — the *seam*, which every shortest plan crosses once. From the
-//! seam the DAG is unrolled along the marks: backwards to predecessors one forward level
-//! lower, forwards to successors one backward level lower. So the work is two balls of
-//! about radius D/2, as for a plain plan by search, and no search goes past the seam's
-//! level.
+//! **Finding the DAG, by search.** A breadth-first search forwards from the starts and
+//! one backwards from the goals, each level completed, the smaller frontier expanded
+//! first and both confined to the SCCs a plan can pass (as [`Searcher`]'s search is).
+//! The first level at which the two meet gives `D = df + db`, and its meeting vertices
+//! all have `ds = df` and `dg = db` exactly (a meeting below either depth would have
+//! been found a level earlier): the *seam*, which every shortest plan crosses once. From
+//! the seam the DAG is unrolled along the marks, backwards to predecessors one forward
+//! level lower and forwards to successors one backward level lower. The work is two
+//! balls of about radius D/2, as for a plain plan by search, only with the meeting
+//! level completed.
 //!
-//! Distance labels do not help here: they give `D` at once, but telling which of a DAG
-//! vertex's successors lie on it takes a label merge per successor, and on the default
-//! graph (35 DAG vertices and 300 successors a query) that cost about twice these two
-//! searches. Measured figures are in `cargo bench -p planner-core --bench capture`.
+//! **By the distance labels** (when the file has them and there are at most
+//! four goals): `D` from one label merge per start, then the layers from the
+//! starts, a successor `w` of layer L being on the DAG when `dg(w) = D − L − 1`. A small
+//! search backwards from the goals (radius 3) gives `dg` exactly near
+//! them and "more than the radius" elsewhere, which settles the last layers; every
+//! other candidate costs a merge, a layer's merges asked for together so that their
+//! cache misses overlap. The layers follow the graph's own edges and the last must be
+//! goals, so labels that disagree with the edges (a damaged file) cannot give a wrong
+//! plan: the search answers instead.
+//!
+//! On the default graph (plans of 9.6 steps on average) the DAG has about 35 vertices,
+//! but telling them apart takes about 190 merges, so the two ways cost about the same:
+//! a robust plan takes about 1.3 times a plain plan by search, a hundred times a plain
+//! plan read off the labels (`cargo bench -p planner-core --bench capture`).
 
 use super::index::CaptureIndex;
 use super::margin::PoseBox;
 use crate::graph_file::Graph;
+use crate::labels::{LabelView, Lists};
 use crate::search::{PlanError, Searcher, Unreachable};
+
+/// Label layering costs a merge per goal and candidate; past this many goals the two
+/// searches are cheaper.
+const LABEL_GOALS: usize = 4;
+
+/// Radius of the goals' ball in label layering: on the default graph about 230
+/// vertices, a few microseconds, and it settles the last layers without merges.
+const BALL_RADIUS: u32 = 3;
+
+/// The goals' ball stops growing past a level of this many vertices.
+const BALL_LIMIT: usize = 4096;
 
 /// A start of a robust plan: a configuration and the margin with which the object
 /// reaches it (the box's margin for a capture; `+∞` for a configuration the object is
@@ -160,11 +182,16 @@ pub struct RobustPlanner<'g> {
     bwd_frontier: Vec<u32>,
     next: Vec<u32>,
     seam: Vec<u32>,
+    use_labels: bool,
+    /// Label layering: the candidate steps of a layer, the vertices to merge, their lists.
+    pending: Vec<(u32, u32)>,
+    batch: Vec<u32>,
+    lists: Vec<Lists>,
 }
 
 impl<'g> RobustPlanner<'g> {
-    /// A planner for `graph`, with scratch for its size (about 40 bytes a
-    /// configuration).
+    /// A planner for `graph`, with scratch for its size (about 60 bytes a
+    /// configuration, allocated once).
     pub fn new(graph: &'g Graph) -> RobustPlanner<'g> {
         let n = graph.len();
         RobustPlanner {
@@ -185,6 +212,10 @@ impl<'g> RobustPlanner<'g> {
             bwd_frontier: Vec::new(),
             next: Vec::new(),
             seam: Vec::new(),
+            use_labels: true,
+            pending: Vec::new(),
+            batch: Vec::new(),
+            lists: Vec::new(),
         }
     }
 
@@ -259,12 +290,201 @@ impl<'g> RobustPlanner<'g> {
         if let ([s], [g]) = (starts, goals) {
             self.searcher.check_reachable(s.id, *g)?;
         }
+        if self.use_labels && goals.len() <= LABEL_GOALS {
+            if let Some(labels) = self.graph.labels() {
+                let gen = self.next_generation();
+                match self.label_layers(gen, labels, starts, goals, margins) {
+                    Some(Some(d)) => {
+                        return self.best_plan(d).ok_or(Unreachable::NotReachable.into())
+                    }
+                    Some(None) => return Err(Unreachable::NotReachable.into()),
+                    None => tracing::warn!(
+                        file = %self.graph.path().display(),
+                        "the distance labels disagree with the edges; searching"
+                    ),
+                }
+            }
+        }
+        // A new generation: nothing the labels said may pass for a search's mark.
         let gen = self.next_generation();
         let (df, d) = self
             .meet(gen, starts, goals)
             .ok_or(Unreachable::NotReachable)?;
         self.unroll(gen, df, d, margins);
         self.best_plan(d).ok_or(Unreachable::NotReachable.into())
+    }
+
+    /// Whether `dg` comes from the file's distance labels when it has them and the goal
+    /// set is small (the default), or the DAG is always found by search. Benchmarks and
+    /// tests compare the two.
+    pub fn set_use_labels(&mut self, on: bool) {
+        self.use_labels = on;
+    }
+
+    /// `dg(v)` by the labels: the least over the goals of a label merge.
+    fn label_dg(labels: &LabelView, v: u32, goals: &[u32]) -> u32 {
+        goals
+            .iter()
+            .filter_map(|&t| labels.meet(labels.lists(v, t)).map(|m| m.steps()))
+            .min()
+            .unwrap_or(u32::MAX)
+    }
+
+    /// The DAG laid out layer by layer from the starts, `dg` from the labels: `D` (and
+    /// the DAG in `nodes`, `layers`, `steps_up`); `Some(None)` when the labels say no
+    /// start reaches a goal; `None` when a layer comes out empty before the goals (labels
+    /// that disagree with the edges).
+    ///
+    /// A step `v -> w` out of layer L is on the DAG when `dg(w) = D − L − 1`. Most
+    /// candidates are settled without a merge: the goals' own ball of radius
+    /// [`BALL_RADIUS`] (one small search backwards) gives `dg` exactly inside it and
+    /// says `dg > r` outside, and a vertex already placed is in its layer. The merges
+    /// left are done a layer at a time, every list asked for first, so that their cache
+    /// misses overlap.
+    fn label_layers(
+        &mut self,
+        gen: u32,
+        labels: LabelView,
+        starts: &[Start],
+        goals: &[u32],
+        margins: &impl StepMargin,
+    ) -> Option<Option<u32>> {
+        let g = self.graph;
+        // The starts' distances; the nearest ones are layer 0.
+        let mut d = u32::MAX;
+        for s in starts {
+            let v = s.id as usize;
+            if self.fwd[v].stamp != gen {
+                let dg = Self::label_dg(&labels, s.id, goals);
+                self.fwd[v] = Mark {
+                    stamp: gen,
+                    dist: dg,
+                };
+                self.start_margin[v] = f64::NEG_INFINITY;
+            }
+            self.start_margin[v] = self.start_margin[v].max(nan_low(s.margin));
+            d = d.min(self.fwd[v].dist);
+        }
+        if d == u32::MAX {
+            return Some(None);
+        }
+        let r = self.goal_ball(gen, goals, BALL_RADIUS.min(d));
+        self.nodes.clear();
+        self.steps_up.clear();
+        self.steps_down.clear();
+        self.layers.clear();
+        for s in starts {
+            if self.fwd[s.id as usize].dist == d {
+                self.add_node(gen, s.id);
+            }
+        }
+        self.layers.push((0, self.nodes.len()));
+        for layer in 0..d {
+            let want = d - layer - 1;
+            let (a, b) = self.layers[layer as usize];
+            self.pending.clear();
+            self.batch.clear();
+            for k in a..b {
+                let v = self.nodes[k];
+                for &w in g.successors(v) {
+                    let wi = w as usize;
+                    if self.node[wi].stamp == gen {
+                        // Placed in this layer or an earlier one (the next layer is
+                        // placed below): dg(w) >= D − L.
+                        continue;
+                    }
+                    let m = self.bwd[wi];
+                    if m.stamp == gen {
+                        // Known exactly, or (u32::MAX) already in this layer's batch,
+                        // or out of reach.
+                        if m.dist == want || m.dist == u32::MAX {
+                            self.pending.push((k as u32, w));
+                        }
+                    } else if want > r {
+                        // Asked for now, merged below with the rest of the layer's.
+                        self.bwd[wi] = Mark {
+                            stamp: gen,
+                            dist: u32::MAX,
+                        };
+                        self.batch.push(w);
+                        self.pending.push((k as u32, w));
+                    }
+                    // Otherwise w is outside the goals' ball: dg(w) > r >= want.
+                }
+            }
+            self.lists.clear();
+            for &w in &self.batch {
+                for &t in goals {
+                    self.lists.push(labels.lists(w, t));
+                }
+            }
+            for (j, &w) in self.batch.iter().enumerate() {
+                let per = goals.len();
+                let dg = self.lists[j * per..(j + 1) * per]
+                    .iter()
+                    .filter_map(|l| labels.meet(l.clone()).map(|m| m.steps()))
+                    .min()
+                    .unwrap_or(u32::MAX);
+                self.bwd[w as usize].dist = dg;
+            }
+            for i in 0..self.pending.len() {
+                let (k, w) = self.pending[i];
+                let placed = self.node[w as usize].stamp == gen;
+                if !placed && self.bwd[w as usize].dist != want {
+                    continue;
+                }
+                let to = self.add_node(gen, w);
+                let v = self.nodes[k as usize];
+                self.steps_up.push(DagStep {
+                    from: k,
+                    to,
+                    margin: nan_low(margins.step_margin(v, w)),
+                });
+            }
+            if self.nodes.len() == b {
+                return None;
+            }
+            self.layers.push((b, self.nodes.len()));
+        }
+        // The last layer must be goals, whatever the labels said.
+        let (a, b) = self.layers[d as usize];
+        let goal = |v: u32| self.bwd[v as usize].stamp == gen && self.bwd[v as usize].dist == 0;
+        self.nodes[a..b].iter().all(|&v| goal(v)).then_some(Some(d))
+    }
+
+    /// Marks `dg` exactly for every vertex within `radius` of the goals (a search
+    /// backwards, each level completed), stopping early once a level passes
+    /// [`BALL_LIMIT`] vertices; the radius reached.
+    fn goal_ball(&mut self, gen: u32, goals: &[u32], radius: u32) -> u32 {
+        let g = self.graph;
+        self.bwd_frontier.clear();
+        for &t in goals {
+            if self.bwd[t as usize].stamp != gen {
+                self.bwd[t as usize] = Mark {
+                    stamp: gen,
+                    dist: 0,
+                };
+                self.bwd_frontier.push(t);
+            }
+        }
+        let mut reached = 0;
+        while reached < radius && self.bwd_frontier.len() <= BALL_LIMIT {
+            reached += 1;
+            self.next.clear();
+            for &u in &self.bwd_frontier {
+                for &p in g.predecessors(u) {
+                    if self.bwd[p as usize].stamp != gen {
+                        self.bwd[p as usize] = Mark {
+                            stamp: gen,
+                            dist: reached,
+                        };
+                        self.next.push(p);
+                    }
+                }
+            }
+            std::mem::swap(&mut self.bwd_frontier, &mut self.next);
+        }
+        reached
     }
 
     fn next_generation(&mut self) -> u32 {
