@@ -84,6 +84,7 @@ fn benches(c: &mut Criterion) {
     let sizes = [
         ("zero", 0.0, 0.0),
         ("small-0.5mm-2deg", 0.5, 2f64.to_radians()),
+        ("larger-1mm-5deg", 1.0, 5f64.to_radians()),
         ("large-3mm-10deg", 3.0, 10f64.to_radians()),
     ];
     let mut out = Vec::new();

@@ -7,8 +7,8 @@ mod common;
 use bytemuck::Zeroable;
 use nalgebra::Vector3;
 use planner_core::capture::{
-    CaptureError, CaptureIndex, ConfigGeometry, PinPlane, PoseBox, RobustError, RobustPlanner,
-    Start,
+    margin_of_step, CaptureError, CaptureIndex, ConfigGeometry, PinPlane, PoseBox, RecordError,
+    RobustError, RobustPlanner, Start,
 };
 use planner_core::contact::BaseFrame;
 use planner_core::graph_file::{write_graph, Graph, GraphData, GraphMeta, ObjectMeta};
@@ -188,6 +188,9 @@ fn step_margins_agree_with_the_edges() {
         for &b in f.graph.successors(a) {
             let m = f.index.margin_of_step(a, b).expect("same base face");
             assert!(m >= -tau, "edge {a} -> {b} has margin {m}");
+            if checked % 97 == 0 {
+                assert_eq!(margin_of_step(&f.graph, a, b).expect("a margin"), m);
+            }
             checked += 1;
         }
         // Non-edges on the same base face: a margin clearly >= 0 would be a missed edge.
@@ -221,6 +224,82 @@ fn step_margins_agree_with_the_edges() {
         f.index.margin_of_step(n + 5, 0),
         Err(CaptureError::UnknownConfig { .. })
     ));
+    assert!(matches!(
+        margin_of_step(&f.graph, 0, other),
+        Err(CaptureError::OtherBaseFace { .. })
+    ));
+    assert!(matches!(
+        margin_of_step(&f.graph, n, 0),
+        Err(CaptureError::UnknownConfig { .. })
+    ));
+}
+
+/// A graph of the small graph's records with record 7 changed by `damage`.
+fn damaged(damage: impl Fn(&mut ConfigRecord)) -> Result<CaptureIndex, CaptureError> {
+    damaged_at(7, damage)
+}
+
+/// A graph of the small graph's records with record `id` changed by `damage`.
+fn damaged_at(id: usize, damage: impl Fn(&mut ConfigRecord)) -> Result<CaptureIndex, CaptureError> {
+    let f = small_graph();
+    let mut configs = f.built.enumeration.configs.clone();
+    damage(&mut configs[id]);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("damaged.graph");
+    let data = GraphData {
+        meta: &f.built.meta,
+        configs: &configs,
+        edges: &f.built.edges,
+    };
+    write_graph(&path, &data).expect("write");
+    CaptureIndex::new(&Graph::open(&path).expect("open"))
+}
+
+#[test]
+fn records_the_index_cannot_read_are_refused_by_id() {
+    let err = damaged(|c| c.faces[1] = 9).expect_err("no face 9");
+    assert!(matches!(
+        err,
+        CaptureError::Record {
+            id: 7,
+            source: RecordError::NoSuchFace { face: 9, faces: 4 }
+        }
+    ));
+    assert!(err.to_string().contains("configuration 7"), "{err}");
+    let err = damaged(|c| c.pins[2][0] = 3).expect_err("a 3x3 grid");
+    assert!(matches!(
+        err,
+        CaptureError::Record {
+            id: 7,
+            source: RecordError::NoSuchCell { q: 3, .. }
+        }
+    ));
+    let err = damaged(|c| c.jaw_critical = f64::NAN).expect_err("NaN δ*");
+    assert!(matches!(
+        err,
+        CaptureError::Record {
+            id: 7,
+            source: RecordError::NotFinite { .. }
+        }
+    ));
+    // A record whose numbers differ from its layer's only makes a prototype of its own,
+    // and leaves a gap in the shifts of the one it came from (which is listed then).
+    let configs = &small_graph().built.enumeration.configs;
+    let shifted = (0..configs.len() - 2)
+        .find(|&i| {
+            let same = |a: &ConfigRecord, b: &ConfigRecord| {
+                a.layer == b.layer && a.pins.map(|p| p[2]) == b.pins.map(|p| p[2])
+            };
+            same(&configs[i], &configs[i + 1]) && same(&configs[i + 1], &configs[i + 2])
+        })
+        .expect("a prototype with three shifts")
+        + 1;
+    let index = damaged_at(shifted, |c| c.theta += 1e-3).expect("a readable record");
+    assert_eq!(
+        index.num_prototypes(),
+        small_graph().index.num_prototypes() + 1
+    );
+    assert_eq!(index.num_listed_prototypes(), 1);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -849,6 +928,7 @@ fn robust_plans_on_the_small_real_graph() {
             id: a,
             margin: f64::INFINITY,
         }];
+        planner.set_use_labels(found % 3 != 0);
         if check_plan(g, &mut planner, &start, &[b], &margin).is_some() {
             found += 1;
             let p = planner.plan(a, b, &f.index).expect("a plan");

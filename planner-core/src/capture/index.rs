@@ -700,6 +700,26 @@ impl CaptureIndex {
     }
 }
 
+/// The margin of the step `from -> to` of `graph` (that of `from`'s pose for `to`),
+/// computed from the two records and the graph's object alone.
+///
+/// It rebuilds the object from the metadata on every call (tens of microseconds): for
+/// more than a few steps build a [`CaptureIndex`] once and ask
+/// [`CaptureIndex::margin_of_step`], which gives the same number.
+pub fn margin_of_step(graph: &Graph, from: u32, to: u32) -> Result<f64, CaptureError> {
+    let len = graph.len();
+    let unknown = |id| CaptureError::UnknownConfig { id, len };
+    let a = graph.config(from).ok_or(unknown(from))?;
+    let b = graph.config(to).ok_or(unknown(to))?;
+    let meta = graph.meta();
+    let poly = meta.object.polyhedron()?;
+    let geometry = ConfigGeometry::from_record(b, &poly, &meta.gripper)
+        .map_err(|source| CaptureError::Record { id: to, source })?;
+    geometry
+        .margin(&crate::pose::of_record(a))
+        .ok_or(CaptureError::OtherBaseFace { from, to })
+}
+
 impl Proto {
     fn new(geometry: ConfigGeometry, rel: [[i64; 2]; 3], gripper: &Gripper) -> Proto {
         let pins = geometry.pins();
@@ -846,4 +866,65 @@ fn buckets(protos: &[Proto], faces: usize, tau: f64) -> (Vec<u32>, Vec<u32>) {
         }
     }
     (offsets, flat)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grasp::enumerate;
+    use crate::ics::range_half_width;
+    use crate::Polyhedron;
+
+    /// The arcs the index files prototypes under are the ranges of orientations at δ' of
+    /// §2.4 (`ics::range_half_width`), centred on θ0, found here from the records alone.
+    #[test]
+    fn arcs_are_the_ranges_of_orientations() {
+        let poly = Polyhedron::bundled();
+        let gripper = Gripper::bundled();
+        let en = enumerate(&poly, &gripper);
+        let mut checked = 0;
+        let mut next = 0;
+        for p in &en.prototypes {
+            // Configurations come prototype by prototype: the first of this one.
+            next += en.configs[next..]
+                .iter()
+                .position(|c| c.layer == p.layer && c.pins.map(|q| q[2]) == p.k)
+                .expect("a configuration of every prototype");
+            let rec = &en.configs[next];
+            let layer = &en.layers[p.layer as usize];
+            let geometry = ConfigGeometry::from_record(rec, &poly, &gripper).expect("geometry");
+            let rel = ProtoKey::of(rec, gripper.jaw_max).rel;
+            let proto = Proto::new(geometry, rel, &gripper);
+            let (centre, half) = proto.arc(0.0).expect("its own pose is in its range");
+            let usable = p.jaw_critical.min(gripper.jaw_max);
+            let want = range_half_width(layer, p.jaw, usable).expect("δ' >= δ0");
+            assert!(
+                ((half - ARC_SLACK).max(0.0) - want).abs() < 1e-6 || (want >= PI && half >= PI),
+                "layer {}: half-width {half} against {want}",
+                p.layer
+            );
+            assert!(wrap_angle(centre - layer.theta).abs() < 1e-6);
+            checked += 1;
+        }
+        assert_eq!(checked, en.prototypes.len());
+    }
+
+    #[test]
+    fn integer_rounding_matches_the_library() {
+        for v in [-3.5, -3.0, -0.2, -0.0, 0.0, 0.7, 2.0, 2.000001, 1e17, -1e17] {
+            assert_eq!(ceil_to(v), v.ceil() as i64, "{v}");
+            assert_eq!(floor_to(v), v.floor() as i64, "{v}");
+        }
+        assert_eq!(ceil_to(1e300), i64::MAX);
+        assert_eq!(floor_to(-1e300), i64::MIN);
+    }
+
+    #[test]
+    fn buckets_cover_the_circle() {
+        assert_eq!(bucket_of(PI), BUCKETS - 1);
+        assert_eq!(bucket_of(-PI), BUCKETS - 1);
+        assert_eq!(bucket_of(-PI + 1e-12), 0);
+        assert_eq!(bucket_of(0.0), BUCKETS / 2);
+        assert_eq!(bucket_of(3.0 * PI), BUCKETS - 1);
+    }
 }

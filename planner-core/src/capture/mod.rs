@@ -35,6 +35,6 @@ pub mod index;
 pub mod margin;
 pub mod robust;
 
-pub use index::{Capture, CaptureError, CaptureIndex};
+pub use index::{margin_of_step, Capture, CaptureError, CaptureIndex};
 pub use margin::{BoxError, ConfigGeometry, PinPlane, PoseBox, RecordError};
 pub use robust::{RobustError, RobustPlan, RobustPlanner, Start, StepMargin};
