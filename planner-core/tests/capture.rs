@@ -1064,6 +1064,13 @@ fn robust_plan_errors() {
         planner.plan(0, other, &f.index),
         Err(RobustError::Unreachable(Unreachable::OtherBaseFace))
     );
+    // Sets are refused for the same reasons, without a search.
+    let two = [Start { id: 0, margin: 1.0 }, Start { id: 1, margin: 2.0 }];
+    assert_eq!(configs[1].base_face, configs[0].base_face);
+    assert_eq!(
+        planner.plan_with(&two, &[other, other + 1], &f.index),
+        Err(RobustError::Unreachable(Unreachable::OtherBaseFace))
+    );
     let far = boxed(pose(0, 900.0, 900.0, 0.0), 0.1, 0.1, 0.01);
     assert_eq!(
         planner.plan_from_box(&far, &[0], &f.index),

@@ -290,6 +290,15 @@ impl<'g> RobustPlanner<'g> {
         if let ([s], [g]) = (starts, goals) {
             self.searcher.check_reachable(s.id, *g)?;
         }
+        // Sets: only starts in a goal's weakly connected component can reach it; the
+        // others would only make the searches run dry.
+        let kept: Vec<Start>;
+        let starts = if starts.len() > 1 || goals.len() > 1 {
+            kept = self.reachable_starts(starts, goals)?;
+            &kept[..]
+        } else {
+            starts
+        };
         if self.use_labels && goals.len() <= LABEL_GOALS {
             if let Some(labels) = self.graph.labels() {
                 let gen = self.next_generation();
@@ -297,7 +306,9 @@ impl<'g> RobustPlanner<'g> {
                     Some(Some(d)) => {
                         return self.best_plan(d).ok_or(Unreachable::NotReachable.into())
                     }
-                    Some(None) => return Err(Unreachable::NotReachable.into()),
+                    // "No plan" is not taken from the labels alone (a damaged file could
+                    // say so wrongly): the search settles it.
+                    Some(None) => {}
                     None => tracing::warn!(
                         file = %self.graph.path().display(),
                         "the distance labels disagree with the edges; searching"
@@ -312,6 +323,31 @@ impl<'g> RobustPlanner<'g> {
             .ok_or(Unreachable::NotReachable)?;
         self.unroll(gen, df, d, margins);
         self.best_plan(d).ok_or(Unreachable::NotReachable.into())
+    }
+
+    /// The starts that share a weakly connected component with some goal; if there are
+    /// none, why: no goal on a start's base face, or none in a start's component.
+    fn reachable_starts(&self, starts: &[Start], goals: &[u32]) -> Result<Vec<Start>, RobustError> {
+        let g = self.graph;
+        let wcc = |v: u32| g.wcc(v);
+        let face = |v: u32| g.config(v).map(|c| c.base_face);
+        let kept: Vec<Start> = starts
+            .iter()
+            .filter(|s| goals.iter().any(|&t| wcc(t) == wcc(s.id)))
+            .copied()
+            .collect();
+        if !kept.is_empty() {
+            return Ok(kept);
+        }
+        let same_face = starts
+            .iter()
+            .any(|s| goals.iter().any(|&t| face(t) == face(s.id)));
+        Err(if same_face {
+            Unreachable::OtherComponent
+        } else {
+            Unreachable::OtherBaseFace
+        }
+        .into())
     }
 
     /// Whether `dg` comes from the file's distance labels when it has them and the goal
