@@ -42,7 +42,7 @@
 //! Measured on the default graph (81,888 configurations, 6,480 prototypes) on the
 //! project's loaded 2-core VM (`cargo bench -p planner-core --bench capture`): the build
 //! takes about 5 ms (one pass over the records), a query 6–12 µs whatever the box's size
-//! (it looks at the ~230 prototypes of one orientation bucket; a point box at a
+//! (it looks at the 215 or so prototypes of one orientation bucket; a point box at a
 //! configuration's pose has about 14 captures, a 0.5 mm / 2° box about 3.5), the margin
 //! of one step 70 ns.
 
