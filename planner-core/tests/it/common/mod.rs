@@ -1,12 +1,38 @@
 //! Independent reference implementations for the tests: everything here works on the
 //! transformed mesh in gripper coordinates, with none of planner-core's base-frame algebra.
 
-#![allow(dead_code)]
-
 use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
+use planner_core::dominance::{edge_sites, EdgeSite};
+use planner_core::pipeline::{build, Built, EdgeMethod, Quiet};
 use planner_core::{Gripper, Polyhedron};
 use rand::Rng;
 use std::collections::BTreeMap;
+use std::sync::OnceLock;
+
+/// The default graph: the bundled tetrahedron on the bundled 5x5 gripper, edges by
+/// dominance, with the edge sites the brute force works on.
+pub struct DefaultGraph {
+    pub built: Built,
+    pub sites: Vec<EdgeSite>,
+}
+
+/// [`DefaultGraph`], built once per test binary (by the first test that asks; the others
+/// wait for it), about 0.3 s.
+pub fn default_graph() -> &'static DefaultGraph {
+    static G: OnceLock<DefaultGraph> = OnceLock::new();
+    G.get_or_init(|| {
+        let gripper = Gripper::bundled();
+        let built = build(
+            &Polyhedron::bundled(),
+            &gripper,
+            ("bundled", "bundled"),
+            EdgeMethod::Dominance,
+            &Quiet,
+        );
+        let sites = edge_sites(&built.enumeration, &gripper);
+        DefaultGraph { built, sites }
+    })
+}
 
 /// A configuration's identity: base face and the sorted (face, q, r, k) contacts.
 pub type Key = (u32, [[u32; 4]; 3]);

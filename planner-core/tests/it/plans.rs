@@ -1,26 +1,15 @@
 //! Plans on a real graph (the tetrahedron, edges by brute force) against a plain BFS.
 
-mod common;
-
+use crate::common;
 use planner_core::graph_file::{write_graph, Graph, GraphData, WriteSummary};
 use planner_core::pipeline::{build, Built, EdgeMethod, Quiet};
 use planner_core::search::{plan_bfs_reference, PlanError, Searcher};
 use planner_core::Polyhedron;
 use rand::{Rng, SeedableRng};
 
-/// The tetrahedron's graph on `gripper`, written with the default options (labels
-/// included) into a temporary directory that lives as long as the returned guard.
-fn built_graph(
-    gripper: &planner_core::Gripper,
-    method: EdgeMethod,
-) -> (Built, tempfile::TempDir, Graph, WriteSummary) {
-    let built = build(
-        &Polyhedron::bundled(),
-        gripper,
-        ("bundled", "test"),
-        method,
-        &Quiet,
-    );
+/// `built` written with the default options (labels included) into a temporary directory
+/// that lives as long as the returned guard.
+fn written(built: &Built) -> (tempfile::TempDir, Graph, WriteSummary) {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("test.graph");
     let data = GraphData {
@@ -30,13 +19,20 @@ fn built_graph(
     };
     let summary = write_graph(&path, &data).expect("write");
     let graph = Graph::open(&path).expect("open");
-    (built, dir, graph, summary)
+    (dir, graph, summary)
 }
 
 #[test]
 fn plans_on_the_brute_force_graph_are_shortest_and_valid() {
     let g = common::gripper(3, 10.0, 20);
-    let (built, _dir, graph, _) = built_graph(&g, EdgeMethod::Brute);
+    let built = build(
+        &Polyhedron::bundled(),
+        &g,
+        ("bundled", "test"),
+        EdgeMethod::Brute,
+        &Quiet,
+    );
+    let (_dir, graph, _) = written(&built);
     assert_eq!(graph.num_edges(), built.edges.len());
     let n = graph.num_configs() as u32;
     let mut searcher = Searcher::new(&graph);
@@ -97,8 +93,8 @@ fn plan_walk(graph: &Graph, a: u32, rng: &mut rand::rngs::StdRng) -> u32 {
 /// with the bidirectional search on sampled pairs.
 #[test]
 fn distance_labels_agree_with_bfs_on_the_default_graph() {
-    let (_, _dir, graph, summary) =
-        built_graph(&planner_core::Gripper::bundled(), EdgeMethod::Dominance);
+    // The shared default graph, written here with its labels (about 8 s on two cores).
+    let (_dir, graph, summary) = written(&common::default_graph().built);
     assert_eq!(summary.labels_skipped, None, "the default graph has labels");
     assert!(graph.has_labels() && graph.num_label_entries() as u64 == summary.label_entries);
     let n = graph.num_configs();

@@ -1,9 +1,7 @@
 //! The fast enumeration against a brute-force one, every configuration against a direct 3D
 //! check, and the closed-form δ* against a numeric scan of the enclosure condition.
 
-mod common;
-
-use common::*;
+use crate::common::{self, *};
 use nalgebra::{Matrix2, Matrix3, Point3, Vector2, Vector3};
 use planner_core::grasp::enumerate;
 use planner_core::{ConfigRecord, Gripper, Polyhedron};
