@@ -6,9 +6,10 @@ use nalgebra::{Matrix3, Vector3};
 use planner_core::dominance::{brute_force_edges, dominance_edges, edge_sites, is_edge, EdgeSite};
 use planner_core::grasp::{enumerate, Enumeration};
 use planner_core::{ConfigRecord, Gripper, Polyhedron};
-use proptest::prelude::*;
+use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Smallest signed clearance of b's pins (at b's extensions, jaw δ'(b)) beyond the grown
@@ -200,15 +201,68 @@ fn default_graph_dominance_equals_brute_force_full() {
     assert!(m > 1_000_000);
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 12, failure_persistence: None, rng_seed: proptest::test_runner::RngSeed::Fixed(77), ..ProptestConfig::default() })]
-    #[test]
-    fn random_hulls_and_grippers(seed in 0u64..1_000_000, n in 5usize..9, grid in 3u32..6, pitch in 7.0f64..14.0, step in 2.0f64..5.0, ext in 8u32..24) {
+/// Random hulls on random grippers: dominance equals brute force on 12 cases that have
+/// edges. A case without edges (a degenerate point set, an object nothing can hold, a
+/// gripper too small for two configurations to cage each other) is checked to have no
+/// dominance edges either and replaced by another; at most 24 replacements.
+#[test]
+fn random_hulls_and_grippers() {
+    let cases = 12;
+    let mut runner = TestRunner::new(Config {
+        cases,
+        max_global_rejects: 24,
+        failure_persistence: None,
+        rng_seed: RngSeed::Fixed(77),
+        ..Config::default()
+    });
+    let with_edges = AtomicUsize::new(0);
+    let replaced = AtomicUsize::new(0);
+    let strategy = (
+        0u64..1_000_000,
+        5usize..9,
+        3u32..6,
+        7.0f64..14.0,
+        2.0f64..5.0,
+        8u32..24,
+    );
+    let result = runner.run(&strategy, |(seed, n, grid, pitch, step, ext)| {
+        let what = format!("hull {seed}/{n} grid {grid} pitch {pitch:.2} step {step:.2} ext {ext}");
         let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-        if let Some(poly) = common::random_hull(&mut rng, n, 18.0) {
-            let mut g = gripper(grid, pitch, ext);
-            g.height_step = step;
-            check_graph(&poly, &g, &format!("hull {seed}/{n} grid {grid} pitch {pitch:.2} step {step:.2} ext {ext}"));
+        let Some(poly) = common::random_hull(&mut rng, n, 18.0) else {
+            replaced.fetch_add(1, Ordering::Relaxed);
+            return Err(TestCaseError::reject("points not in general position"));
+        };
+        let mut g = gripper(grid, pitch, ext);
+        g.height_step = step;
+        let en = enumerate(&poly, &g);
+        let sites = edge_sites(&en, &g);
+        let brute = brute_force_edges(&sites, &|_| {});
+        if brute.is_empty() {
+            let dom = dominance_edges(&en, &sites, &|_| {});
+            if !dom.is_empty() {
+                return Err(TestCaseError::fail(format!(
+                    "{what}: dominance finds {} edges, brute force none",
+                    dom.len()
+                )));
+            }
+            eprintln!(
+                "{what}: {} configurations, no edges: replaced",
+                en.configs.len()
+            );
+            replaced.fetch_add(1, Ordering::Relaxed);
+            return Err(TestCaseError::reject("no edges to compare"));
         }
+        let m = check_edges(&poly, &g, &en, &sites, &brute, &what);
+        if m == 0 {
+            return Err(TestCaseError::fail(format!("{what}: compared no edges")));
+        }
+        with_edges.fetch_add(1, Ordering::Relaxed);
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}");
     }
+    let (with_edges, replaced) = (with_edges.into_inner(), replaced.into_inner());
+    eprintln!("{with_edges} random cases compared edges; {replaced} without edges replaced");
+    assert_eq!(with_edges, cases as usize, "every case compares edges");
 }

@@ -3,11 +3,13 @@
 
 use crate::common::{self, *};
 use nalgebra::{Matrix2, Matrix3, Point3, Vector2, Vector3};
-use planner_core::grasp::enumerate;
+use planner_core::grasp::{enumerate, Enumeration};
 use planner_core::{ConfigRecord, Gripper, Polyhedron};
-use proptest::prelude::*;
+use proptest::test_runner::{Config, RngAlgorithm, RngSeed, TestCaseError, TestRunner};
 use rand::{Rng, SeedableRng};
+use std::collections::BTreeMap;
 use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 fn data(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -82,8 +84,17 @@ fn key_of(c: &ConfigRecord) -> Key {
 
 /// Fast and brute-force enumerations agree exactly, poses included.
 fn assert_same_as_brute(poly: &Polyhedron, g: &Gripper, what: &str) -> usize {
-    let fast = enumerate(poly, g);
-    let brute = brute_enumerate(poly, g);
+    assert_same(poly, &enumerate(poly, g), &brute_enumerate(poly, g), what)
+}
+
+/// `fast` and `brute` (the enumerations of `poly`) agree exactly, poses included; the
+/// number of configurations.
+fn assert_same(
+    poly: &Polyhedron,
+    fast: &Enumeration,
+    brute: &BTreeMap<Key, Found>,
+    what: &str,
+) -> usize {
     let mut fast_keys: Vec<Key> = fast.configs.iter().map(key_of).collect();
     fast_keys.sort_unstable();
     let before = fast_keys.len();
@@ -185,14 +196,53 @@ fn prism_and_frustum_match_brute_force() {
     assert!(n > 0, "the triangular frustum has configurations");
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 6, failure_persistence: None, rng_algorithm: proptest::test_runner::RngAlgorithm::ChaCha, rng_seed: proptest::test_runner::RngSeed::Fixed(20261214), ..ProptestConfig::default() })]
-    #[test]
-    fn random_hulls_match_brute_force(seed in 0u64..1_000_000, n in 5usize..8) {
-        if let Some(poly) = random_hull(seed, n, 18.0) {
-            assert_same_as_brute(&poly, &gripper(3, 10.0, 8), &format!("hull seed {seed} n {n}"));
+/// Random hulls on a 3x3 gripper: fast and brute force agree on 6 cases that have
+/// configurations. A case without any (a degenerate point set, or a hull nothing can hold
+/// on this gripper) is checked to have none in the fast enumeration either and replaced by
+/// another; at most 12 replacements.
+#[test]
+fn random_hulls_match_brute_force() {
+    let cases = 6;
+    let mut runner = TestRunner::new(Config {
+        cases,
+        max_global_rejects: 12,
+        failure_persistence: None,
+        rng_algorithm: RngAlgorithm::ChaCha,
+        rng_seed: RngSeed::Fixed(20261214),
+        ..Config::default()
+    });
+    let (held, replaced) = (AtomicUsize::new(0), AtomicUsize::new(0));
+    let result = runner.run(&(0u64..1_000_000, 5usize..8), |(seed, n)| {
+        let what = format!("hull seed {seed} n {n}");
+        let Some(poly) = random_hull(seed, n, 18.0) else {
+            replaced.fetch_add(1, Ordering::Relaxed);
+            return Err(TestCaseError::reject("points not in general position"));
+        };
+        let g = gripper(3, 10.0, 8);
+        let (fast, brute) = (enumerate(&poly, &g), brute_enumerate(&poly, &g));
+        if brute.is_empty() {
+            if !fast.configs.is_empty() {
+                return Err(TestCaseError::fail(format!(
+                    "{what}: {} configurations, brute force none",
+                    fast.configs.len()
+                )));
+            }
+            eprintln!("{what}: no configurations: replaced");
+            replaced.fetch_add(1, Ordering::Relaxed);
+            return Err(TestCaseError::reject("no configurations to compare"));
         }
+        if assert_same(&poly, &fast, &brute, &what) == 0 {
+            return Err(TestCaseError::fail(format!("{what}: compared nothing")));
+        }
+        held.fetch_add(1, Ordering::Relaxed);
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}");
     }
+    let (held, replaced) = (held.into_inner(), replaced.into_inner());
+    eprintln!("{held} random hulls compared; {replaced} without configurations replaced");
+    assert_eq!(held, cases as usize, "every case compares configurations");
 }
 
 /// Signed distance of every pin tip centre of `c` beyond its face's grown plane, with the
@@ -346,7 +396,8 @@ fn bottom_plate_rule_matches_brute_force_where_it_bites() {
         g.height_step = step;
         let en = enumerate(&poly, &g);
         bites += en.stats.below_plate;
-        assert_same_as_brute(&poly, &g, &format!("tetrahedron {grid}x{grid} step {step}"));
+        let what = format!("tetrahedron {grid}x{grid} step {step}");
+        assert!(assert_same_as_brute(&poly, &g, &what) > 0, "{what}: none");
     }
     assert!(bites > 0, "no gripper of this test reaches the plate");
 }
@@ -363,9 +414,12 @@ fn every_configuration_passes_direct_checks() {
         ) > 0
     );
     for seed in [3, 5] {
-        if let Some(p) = random_hull(seed, 7, 18.0) {
-            assert_direct_checks(&p, &Gripper::bundled(), &format!("hull {seed}"));
-        }
+        let p = random_hull(seed, 7, 18.0).expect("a hull in general position");
+        let what = format!("hull {seed}");
+        assert!(
+            assert_direct_checks(&p, &Gripper::bundled(), &what) > 0,
+            "{what}: no configuration checked"
+        );
     }
 }
 
@@ -522,9 +576,11 @@ fn critical_jaw_matches_numeric_scan() {
         "triangular frustum",
     );
     for seed in [3, 5, 8] {
-        if let Some(p) = random_hull(seed, 7, 18.0) {
-            n += assert_critical_matches_scan(&p, &Gripper::bundled(), 30, &format!("hull {seed}"));
-        }
+        let p = random_hull(seed, 7, 18.0).expect("a hull in general position");
+        let what = format!("hull {seed}");
+        let scanned = assert_critical_matches_scan(&p, &Gripper::bundled(), 30, &what);
+        assert!(scanned > 0, "{what}: nothing scanned");
+        n += scanned;
     }
     assert!(n >= 200, "only {n} configurations scanned");
 }

@@ -55,7 +55,10 @@ fn plans_on_the_brute_force_graph_are_shortest_and_valid() {
         match (searcher.plan(a, b, None), reference) {
             (Ok(plan), Some(want)) => {
                 assert_eq!(plan.path.len(), want.len(), "{a}->{b}: not shortest");
-                assert_eq!((plan.path[0], *plan.path.last().unwrap()), (a, b));
+                assert_eq!(
+                    (plan.path[0], *plan.path.last().expect("non-empty")),
+                    (a, b)
+                );
                 for w in plan.path.windows(2) {
                     assert!(
                         built.edges.binary_search(&(w[0], w[1])).is_ok(),

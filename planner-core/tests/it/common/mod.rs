@@ -1,5 +1,9 @@
 //! Independent reference implementations for the tests: everything here works on the
 //! transformed mesh in gripper coordinates, with none of planner-core's base-frame algebra.
+//!
+//! Conditions are written as `!(x > tolerance)` on purpose: a NaN fails them.
+
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
 use planner_core::dominance::{edge_sites, EdgeSite};
@@ -105,11 +109,11 @@ impl Placement {
         }
     }
 
-    pub fn to_mesh(&self, p: &Vector3<f64>) -> Point3<f64> {
+    pub fn to_mesh(self, p: &Vector3<f64>) -> Point3<f64> {
         Point3::from(self.r.transpose() * (p - self.t))
     }
 
-    pub fn to_gripper(&self, p: &Point3<f64>) -> Vector3<f64> {
+    pub fn to_gripper(self, p: &Point3<f64>) -> Vector3<f64> {
         self.r * p.coords + self.t
     }
 }
