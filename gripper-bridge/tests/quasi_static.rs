@@ -8,7 +8,8 @@
 //! * The executor's fault handling against injected faults (the same rules the
 //!   three-process tests in `tests/tests/bridge.rs` check across processes).
 //!
-//! The graph is built once per test binary (about 2 s in release; run with `--release`).
+//! The graph is built once per test binary, without distance labels (they change how fast
+//! a plan is found, not the plan's length): about a second with `--profile ci`.
 
 use std::io::Write;
 use std::sync::{Arc, Mutex, OnceLock};
@@ -20,7 +21,7 @@ use gripper_bridge::schedule::COMMANDS_PER_STEP;
 use gripper_sim::geometry::{ObjectModel, POSE_TOLERANCE};
 use gripper_sim::sim::{SimMotion, SimOptions, World};
 use gripper_sim::simcore::{FaultPlan, InjectedFault, SimCore};
-use planner_core::graph_file::{write_graph, Graph, GraphData};
+use planner_core::graph_file::{write_graph_with, Graph, GraphData, WriteOptions};
 use planner_core::pipeline::{build, Built, EdgeMethod, Quiet};
 use planner_core::pose;
 use planner_core::search::Searcher;
@@ -34,7 +35,6 @@ struct Fixture {
     gripper: Gripper,
     steps: Vec<PlanStep>,
     graph: Graph,
-    _dir: tempfile::TempDir,
 }
 
 fn fixture() -> &'static Fixture {
@@ -57,22 +57,26 @@ fn fixture() -> &'static Fixture {
             .collect();
         let dir = tempfile::tempdir().expect("temp dir");
         let path = dir.path().join("default.graph");
-        write_graph(
-            &path,
-            &GraphData {
-                meta: &built.meta,
-                configs: &built.enumeration.configs,
-                edges: &built.edges,
-            },
-        )
-        .expect("write graph");
+        let no_labels = WriteOptions {
+            label_budget_bytes: 0,
+            ..WriteOptions::default()
+        };
+        let data = GraphData {
+            meta: &built.meta,
+            configs: &built.enumeration.configs,
+            edges: &built.edges,
+        };
+        write_graph_with(&path, &data, &no_labels).expect("write graph");
         let graph = Graph::open(&path).expect("open graph");
+        assert!(!graph.has_labels());
+        // The map outlives the file: the directory goes now, not never (a static is
+        // not dropped at exit).
+        drop(dir);
         Fixture {
             built,
             gripper,
             steps,
             graph,
-            _dir: dir,
         }
     })
 }
