@@ -1,46 +1,33 @@
 //! End-to-end tests of the gripper bridge: the planner server, the bridge and the
 //! simulated controller as three real processes talking over iceoryx2.
 //!
-//! # Binaries
+//! `planner` and `gripper-bridge` are found as the crate docs say;
+//! `cargo test --profile ci --workspace --test e2e -- bridge::` runs these alone.
 //!
-//! `planner` and `gripper-bridge` are looked up next to the test executable's directory
-//! (`target/<profile>/`), or at `PLANNER_BIN` / `GRIPPER_BRIDGE_BIN`. Build them first:
-//!
-//! ```text
-//! cargo build --release -p planner-server -p gripper-bridge
-//! cargo test --release -p e2e-tests --test bridge
-//! ```
-//!
-//! The default graph (bundled tetrahedron, bundled 5x5 gripper) is built once per test
-//! binary with the library, the same pipeline as `planner build`. Every test uses its own
-//! service and controller names, kills every process it started on the way out (also on
-//! panic: [`Proc`] kills in `Drop`), and the tests run one at a time.
+//! The default graph (bundled tetrahedron, bundled 5x5 gripper) is the file
+//! `planner build --no-labels` writes, cached across runs ([`e2e_tests::default_graph`]):
+//! the server plans on it by search, the same plans as with labels. Every test uses its
+//! own service and controller names, kills every process it started on the way out (also
+//! on panic: [`Proc`] kills in `Drop`), and the tests run one at a time.
 
 use std::collections::VecDeque;
 use std::io::Read;
 use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::{Mutex, MutexGuard, OnceLock};
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-use planner_core::graph_file::{write_graph, Graph, GraphData};
-use planner_core::pipeline::{build, EdgeMethod, Quiet};
+use e2e_tests::serial;
+use planner_core::graph_file::Graph;
 use planner_core::pose;
-use planner_core::{Gripper, Polyhedron};
+use planner_core::Polyhedron;
 use planner_server::client::PlannerClient;
 use serde_json::Value;
 
 // ---------------------------------------------------------------------------------------
 // Harness
 // ---------------------------------------------------------------------------------------
-
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> MutexGuard<'static, ()> {
-    planner_server::transport::quiet_ipc_logs();
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
 
 /// A child process, killed (SIGKILL) and reaped when dropped.
 struct Proc {
@@ -116,46 +103,14 @@ impl Drop for Proc {
     }
 }
 
-/// The default graph, built once, in a directory that lives as long as the test binary.
-struct DefaultGraph {
-    path: PathBuf,
-    graph: Graph,
-    size: f64,
+/// The default graph file and graph (see [`e2e_tests::default_graph`]).
+fn default_graph() -> &'static e2e_tests::DefaultGraph {
+    e2e_tests::default_graph()
 }
 
-fn default_graph() -> &'static DefaultGraph {
-    static G: OnceLock<DefaultGraph> = OnceLock::new();
-    G.get_or_init(|| {
-        let dir = tempfile::Builder::new()
-            .prefix("e2e-bridge-graph")
-            .tempdir()
-            .expect("temp dir")
-            .keep();
-        let path = dir.join("default.graph");
-        let poly = Polyhedron::bundled();
-        let built = build(
-            &poly,
-            &Gripper::bundled(),
-            ("bundled tetrahedron", "bundled 5x5 gripper"),
-            EdgeMethod::Dominance,
-            &Quiet,
-        );
-        write_graph(
-            &path,
-            &GraphData {
-                meta: &built.meta,
-                configs: &built.enumeration.configs,
-                edges: &built.edges,
-            },
-        )
-        .expect("write the default graph");
-        let graph = Graph::open(&path).expect("open the default graph");
-        DefaultGraph {
-            path,
-            graph,
-            size: poly.size(),
-        }
-    })
+/// The bundled tetrahedron's size: the scale of pose errors.
+fn object_size() -> f64 {
+    Polyhedron::bundled().size()
 }
 
 /// One test's processes and names.
@@ -362,12 +317,12 @@ fn final_error(log: &[Value], id: u32) -> f64 {
         p["y"].as_f64().expect("y"),
         p["theta"].as_f64().expect("theta"),
     );
-    let l = pose::lever(g.size);
+    let l = pose::lever(object_size());
     ((x - c.x).powi(2) + (y - c.y).powi(2) + (l * pose::wrap_angle(t - c.theta)).powi(2)).sqrt()
 }
 
 fn tolerance() -> f64 {
-    1e-4 * default_graph().size
+    1e-4 * object_size()
 }
 
 /// Distances from `from` by BFS over the successor lists.
@@ -712,7 +667,7 @@ fn an_operator_estop_mid_motion_halts_the_run_in_place() {
 }
 
 fn bin(name: &str, env: &str) -> PathBuf {
-    e2e_tests::release_bin(name, env)
+    e2e_tests::workspace_bin(name, env)
 }
 
 fn unique(tag: &str) -> String {

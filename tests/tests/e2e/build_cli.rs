@@ -1,8 +1,7 @@
 //! `planner build` as a user runs it: the distance-label options, checked through the
 //! JSON summary and the file it writes.
 //!
-//! Needs the release binaries (`cargo build --release --workspace --bins`), or
-//! `PLANNER_BIN`.
+//! Needs the `planner` binary of the tests' profile (see the crate docs), or `PLANNER_BIN`.
 
 use planner_core::graph_file::Graph;
 use std::path::Path;
@@ -28,7 +27,7 @@ fn build(dir: &Path, name: &str, extra: &[&str]) -> serde_json::Value {
         "--json".into(),
     ];
     args.extend(extra.iter().map(|s| s.to_string()));
-    let run = Command::new(e2e_tests::release_bin("planner", "PLANNER_BIN"))
+    let run = Command::new(e2e_tests::workspace_bin("planner", "PLANNER_BIN"))
         .args(&args)
         .output()
         .expect("run planner build");
@@ -42,6 +41,7 @@ fn build(dir: &Path, name: &str, extra: &[&str]) -> serde_json::Value {
 
 #[test]
 fn labels_by_default_none_on_request_and_never_part_of_them() {
+    let _serial = e2e_tests::serial();
     let dir = tempfile::tempdir().expect("tempdir");
     let with = build(dir.path(), "with.graph", &[]);
     let entries = with["label_entries"].as_u64().expect("label_entries");
@@ -85,6 +85,7 @@ fn labels_by_default_none_on_request_and_never_part_of_them() {
 /// count, and no configuration in the export puts a tip centre below ρ.
 #[test]
 fn the_build_reports_and_applies_the_bottom_plate_rule() {
+    let _serial = e2e_tests::serial();
     let dir = tempfile::tempdir().expect("tempdir");
     let summary = build(dir.path(), "plate.graph", &["--no-labels"]);
     let dropped = summary["below_plate"].as_u64().expect("below_plate");
@@ -92,7 +93,7 @@ fn the_build_reports_and_applies_the_bottom_plate_rule() {
         dropped > 0,
         "the 3x3 test gripper reaches the plate: {summary}"
     );
-    let bin = e2e_tests::release_bin("planner", "PLANNER_BIN");
+    let bin = e2e_tests::workspace_bin("planner", "PLANNER_BIN");
     let table = Command::new(&bin)
         .args(["build", "--gripper"])
         .arg(dir.path().join("g3.toml"))
@@ -127,6 +128,10 @@ fn the_build_reports_and_applies_the_bottom_plate_rule() {
         g["height_step"].as_f64().expect("height_step"),
     );
     let configs = doc["configurations"].as_array().expect("configurations");
+    assert!(
+        !configs.is_empty(),
+        "the 3x3 test gripper holds the tetrahedron"
+    );
     assert_eq!(
         configs.len() as u64,
         summary["configurations"].as_u64().expect("count")

@@ -2,10 +2,10 @@
 //! plan on the simulated controller and draws it — within a few minutes — and leaves no
 //! process behind, whether it succeeds or is interrupted.
 //!
-//! The binaries are not built from here (a nested cargo would contend for the build
-//! lock): `cargo build --release --workspace --bins` first. They are found next to this
-//! test's own executable (`target/<profile>/deps/demo-<hash>` → `target/<profile>/`);
-//! `PLANNER_BIN` overrides the planner's path.
+//! The run to success builds the graph as a user's first run does, distance labels
+//! included, and so serves a labelled graph; the interrupted run starts from a copy of the
+//! cached default graph ([`e2e_tests::default_graph`], `--reuse-graph`), since what it
+//! checks begins at the execution. The binaries are found as the crate docs say.
 //!
 //! A process is "left behind" when, after the demo has exited, any process's command line
 //! still names the demo's output directory or its service: every child of the demo gets one
@@ -15,16 +15,9 @@ use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
-use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-/// The demo's tests run one at a time: each builds a graph and runs several processes on
-/// two shared cores.
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
+use e2e_tests::serial;
 
 /// The demo must finish well within this (it takes seconds on the CI machine).
 const DEMO_TIMEOUT: Duration = Duration::from_secs(240);
@@ -147,9 +140,8 @@ impl Drop for Demo {
 fn processes_naming(markers: &[&str]) -> Vec<(u32, String)> {
     let me = std::process::id();
     let mut found = Vec::new();
-    let Ok(entries) = std::fs::read_dir("/proc") else {
-        return found;
-    };
+    // Without /proc nothing would ever be found, and every check would pass.
+    let entries = std::fs::read_dir("/proc").expect("/proc lists the processes");
     for e in entries.flatten() {
         let Some(pid) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
             continue;
@@ -204,6 +196,11 @@ fn demo_runs_to_success_and_leaves_nothing_behind() {
         assert!(stdout.contains(stage), "stage {stage} missing:\n{stdout}");
     }
     assert!(stdout.contains("total"), "no timing table:\n{stdout}");
+    // This run built the graph, and served and planned on it with its distance labels.
+    assert!(
+        stdout.contains("[1/5] building"),
+        "the demo did not build the graph:\n{stdout}"
+    );
     for name in ["plan.svg", "graph.svg"] {
         let p = out.join(name);
         let svg = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
@@ -213,7 +210,12 @@ fn demo_runs_to_success_and_leaves_nothing_behind() {
             "{name} not reported"
         );
     }
-    assert!(out.join("default.graph").is_file());
+    let graph = planner_core::graph_file::Graph::open(&out.join("default.graph"))
+        .expect("the demo's graph file opens");
+    assert!(
+        graph.has_labels(),
+        "the demo's graph has no distance labels"
+    );
     let out_s = out.display().to_string();
     assert_nothing_left(&[&out_s, &service]);
 }
@@ -224,16 +226,37 @@ fn an_interrupted_demo_leaves_nothing_behind() {
     let dir = tempfile::tempdir().expect("temp dir");
     let out = dir.path().join("demo");
     let service = unique_service("demo-int");
+    // The graph is the cached default, copied where the demo looks for it.
+    std::fs::create_dir_all(&out).expect("create the demo directory");
+    let graph = out.join("default.graph");
+    std::fs::copy(&e2e_tests::default_graph().path, &graph).expect("copy the default graph");
     // In real time the execution takes seconds, so the signal lands while the server, the
     // simulator and the bridge all run.
-    let mut demo = Demo::start(&out, &service, &["--time-scale", "1", "--max-steps", "3"]);
+    let mut demo = Demo::start(
+        &out,
+        &service,
+        &["--reuse-graph", "--time-scale", "1", "--max-steps", "3"],
+    );
     let reached = demo.wait_line("[5/5]", DEMO_TIMEOUT);
     assert!(
         reached,
         "the demo never reached execution:\n{}",
         demo.seen.join("\n")
     );
+    assert!(
+        demo.seen.iter().any(|l| l.starts_with("[1/5] reusing")),
+        "the demo did not reuse the graph:\n{}",
+        demo.seen.join("\n")
+    );
     std::thread::sleep(Duration::from_millis(500));
+    // The check that nothing is left finds what runs: here, at least the demo itself.
+    let out_s = out.display().to_string();
+    let running = processes_naming(&[&out_s, &service]);
+    assert!(
+        running.iter().any(|(pid, _)| *pid == demo.pid()),
+        "the demo (pid {}) is not among the processes naming it: {running:?}",
+        demo.pid()
+    );
     let interrupted_at = Instant::now();
     let status = Command::new("kill")
         .arg("-INT")
@@ -248,12 +271,11 @@ fn an_interrupted_demo_leaves_nothing_behind() {
     );
     // Each child gets a grace period of a few seconds before SIGKILL.
     assert!(interrupted_at.elapsed() < Duration::from_secs(20));
-    let out_s = out.display().to_string();
     assert_nothing_left(&[&out_s, &service]);
 }
 
 fn planner_bin() -> PathBuf {
-    e2e_tests::release_bin("planner", "PLANNER_BIN")
+    e2e_tests::workspace_bin("planner", "PLANNER_BIN")
 }
 
 fn unique_service(tag: &str) -> String {

@@ -1,14 +1,9 @@
 //! End-to-end tests of `planner serve`: a real server process, real clients, real signals.
 //!
-//! # Finding the binary
-//!
 //! Cargo only sets `CARGO_BIN_EXE_<name>` for the package that defines the binary, and
-//! this crate (`e2e-tests`) is another one. The tests therefore look for `planner` next to
-//! their own executable's directory: a test runs as `target/<profile>/deps/server-<hash>`,
-//! and `cargo build [--release] -p planner-server` puts the binary at
-//! `target/<profile>/planner`. `PLANNER_BIN` overrides the path. The binary is not built
-//! from here (a nested cargo would contend for the build lock): build it first, e.g.
-//! `cargo build --release -p planner-server && cargo test --release -p e2e-tests --test server`.
+//! this crate (`e2e-tests`) is another one: the tests find `planner` next to their own
+//! executable (see the crate docs): `cargo test --profile ci --workspace --test e2e --
+//! server::` runs these alone.
 //!
 //! Every test uses its own service name, kills every process it started on the way out
 //! (also when it panics: [`Proc`] kills in `Drop`), and the tests run one at a time (they
@@ -18,7 +13,6 @@ use std::collections::HashSet;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use planner_core::graph_file::{write_graph, Graph, GraphData, GraphMeta, ObjectMeta};
@@ -31,17 +25,11 @@ use rand::{Rng, SeedableRng};
 use schemas::ipc::{goal_kind, kind, Goal, Pose, Status, WireRequest, PROTOCOL_VERSION};
 use schemas::ConfigRecord;
 
+use e2e_tests::serial;
+
 // ---------------------------------------------------------------------------------------
 // Harness
 // ---------------------------------------------------------------------------------------
-
-/// Tests run one at a time: they start servers that spin, and measure timeouts.
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> MutexGuard<'static, ()> {
-    planner_server::transport::quiet_ipc_logs();
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
 
 /// A child process that is killed (SIGKILL) and reaped when dropped.
 struct Proc {
@@ -228,7 +216,7 @@ fn synth(seed: u64, n: usize, jaw_max: f64) -> Synth {
             c.jaw_critical = c.jaw + rng.gen_range(0.0..80.0);
             c.x = rng.gen_range(0.0..40.0);
             c.y = rng.gen_range(0.0..40.0);
-            c.theta = rng.gen_range(-3.14..3.14);
+            c.theta = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
             c.rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
             c.translation = [c.x, c.y, 0.0];
             configs.push(c);
@@ -993,7 +981,10 @@ fn a_second_server_on_the_same_service_is_refused() {
 }
 
 #[test]
-#[cfg_attr(debug_assertions, ignore = "timing-sensitive: run with --release")]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "timing-sensitive: run with --profile ci or --release"
+)]
 fn load_8_clients_x_100k_queries_has_no_errors_and_no_lost_replies() {
     let _serial = serial();
     let dir = tempfile::tempdir().expect("tempdir");
@@ -1049,15 +1040,16 @@ fn load_8_clients_x_100k_queries_has_no_errors_and_no_lost_replies() {
 
 /// Not a test: writes a large synthetic graph for measuring by hand, e.g.
 /// `PLANNER_SYNTH_OUT=/tmp/big.graph PLANNER_SYNTH_N=34000 PLANNER_SYNTH_DEG=36 cargo test
-/// --release -p e2e-tests --test server -- --ignored write_benchmark_graph`.
+/// --profile ci --workspace --test e2e -- --ignored write_benchmark_graph`. Fails without
+/// `PLANNER_SYNTH_OUT` (run among all ignored tests, it would otherwise pass doing
+/// nothing).
 /// Four base faces, each one random digraph of out-degree DEG (so most pairs on a face
 /// are reachable in a few steps).
 #[test]
 #[ignore = "tool, not a test"]
 fn write_benchmark_graph() {
-    let Some(out) = std::env::var_os("PLANNER_SYNTH_OUT") else {
-        return;
-    };
+    let out = std::env::var_os("PLANNER_SYNTH_OUT")
+        .expect("a tool, not a test: set PLANNER_SYNTH_OUT to the file to write");
     let env = |k: &str, d: usize| {
         std::env::var(k)
             .ok()
@@ -1097,7 +1089,7 @@ fn write_benchmark_graph() {
 }
 
 fn planner_bin() -> PathBuf {
-    e2e_tests::release_bin("planner", "PLANNER_BIN")
+    e2e_tests::workspace_bin("planner", "PLANNER_BIN")
 }
 
 fn unique_service(tag: &str) -> String {
