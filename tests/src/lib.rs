@@ -80,6 +80,7 @@ const STALE_AFTER: Duration = Duration::from_secs(3600);
 pub struct DefaultGraph {
     /// The file: serve it, simulate on it, copy it; never write to it.
     pub path: PathBuf,
+    /// The file, mapped and checked once for all the tests.
     pub graph: Graph,
 }
 

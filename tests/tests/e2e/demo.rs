@@ -2,10 +2,10 @@
 //! plan on the simulated controller and draws it — within a few minutes — and leaves no
 //! process behind, whether it succeeds or is interrupted.
 //!
-//! The run to success builds the graph as a user's first run does, distance labels
-//! included, and so serves a labelled graph; the interrupted run starts from a copy of the
-//! cached default graph ([`e2e_tests::default_graph`], `--reuse-graph`), since what it
-//! checks begins at the execution. The binaries are found as the crate docs say.
+//! Both runs start from a copy of the cached default graph ([`e2e_tests::default_graph`])
+//! with `--reuse-graph`: building it again (with distance labels, the slowest stage) is
+//! the library's and `planner build`'s, tested elsewhere; what these tests check is the
+//! rest of the run. The binaries are found as the crate docs say.
 //!
 //! A process is "left behind" when, after the demo has exited, any process's command line
 //! still names the demo's output directory or its service: every child of the demo gets one
@@ -182,10 +182,10 @@ fn assert_nothing_left(markers: &[&str]) {
 fn demo_runs_to_success_and_leaves_nothing_behind() {
     let _guard = serial();
     let dir = tempfile::tempdir().expect("temp dir");
-    let out = dir.path().join("demo");
+    let out = demo_dir_with_graph(dir.path());
     let service = unique_service("demo");
     let started = Instant::now();
-    let demo = Demo::start(&out, &service, &[]);
+    let demo = Demo::start(&out, &service, &["--reuse-graph"]);
     let (status, stdout, stderr) = demo.finish(DEMO_TIMEOUT);
     assert!(
         status.success(),
@@ -196,10 +196,9 @@ fn demo_runs_to_success_and_leaves_nothing_behind() {
         assert!(stdout.contains(stage), "stage {stage} missing:\n{stdout}");
     }
     assert!(stdout.contains("total"), "no timing table:\n{stdout}");
-    // This run built the graph, and served and planned on it with its distance labels.
     assert!(
-        stdout.contains("[1/5] building"),
-        "the demo did not build the graph:\n{stdout}"
+        stdout.contains("[1/5] reusing"),
+        "the demo did not reuse the graph:\n{stdout}"
     );
     for name in ["plan.svg", "graph.svg"] {
         let p = out.join(name);
@@ -212,9 +211,9 @@ fn demo_runs_to_success_and_leaves_nothing_behind() {
     }
     let graph = planner_core::graph_file::Graph::open(&out.join("default.graph"))
         .expect("the demo's graph file opens");
-    assert!(
-        graph.has_labels(),
-        "the demo's graph has no distance labels"
+    assert_eq!(
+        graph.graph_hash(),
+        e2e_tests::default_graph().graph.graph_hash()
     );
     let out_s = out.display().to_string();
     assert_nothing_left(&[&out_s, &service]);
@@ -224,12 +223,8 @@ fn demo_runs_to_success_and_leaves_nothing_behind() {
 fn an_interrupted_demo_leaves_nothing_behind() {
     let _guard = serial();
     let dir = tempfile::tempdir().expect("temp dir");
-    let out = dir.path().join("demo");
+    let out = demo_dir_with_graph(dir.path());
     let service = unique_service("demo-int");
-    // The graph is the cached default, copied where the demo looks for it.
-    std::fs::create_dir_all(&out).expect("create the demo directory");
-    let graph = out.join("default.graph");
-    std::fs::copy(&e2e_tests::default_graph().path, &graph).expect("copy the default graph");
     // In real time the execution takes seconds, so the signal lands while the server, the
     // simulator and the bridge all run.
     let mut demo = Demo::start(
@@ -272,6 +267,15 @@ fn an_interrupted_demo_leaves_nothing_behind() {
     // Each child gets a grace period of a few seconds before SIGKILL.
     assert!(interrupted_at.elapsed() < Duration::from_secs(20));
     assert_nothing_left(&[&out_s, &service]);
+}
+
+/// `dir/demo`, holding a copy of the cached default graph where the demo looks for it.
+fn demo_dir_with_graph(dir: &Path) -> PathBuf {
+    let out = dir.join("demo");
+    std::fs::create_dir_all(&out).expect("create the demo directory");
+    std::fs::copy(&e2e_tests::default_graph().path, out.join("default.graph"))
+        .expect("copy the default graph");
+    out
 }
 
 fn planner_bin() -> PathBuf {

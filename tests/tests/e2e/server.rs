@@ -323,6 +323,11 @@ fn answers_equal_the_library_including_every_error_status() {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("g.graph");
     let graph = write_synth(&path, 7, 1500, 100.0);
+    // Served with its distance labels: the end-to-end path of a labelled graph.
+    assert!(
+        graph.has_labels(),
+        "the synthetic graph has distance labels"
+    );
     let service = unique_service("answers");
     let _server = start_server(&path, &service, dir.path());
     let mut client = connect(&service);
