@@ -122,7 +122,7 @@ const STRIDE: usize = 32;
 
 /// Dominance against brute force on the default graph, row by row: every [`STRIDE`]-th
 /// source configuration, and the first and last configuration of every base face, against
-/// all 81,888 targets (about 2,600 rows, a second on two cores); the rows must be equal
+/// all 81,888 targets (2,566 rows, about a second on two cores); the rows must be equal
 /// and most of them non-empty. Every dominance edge is checked against the rule in 3D
 /// besides. The full comparison is [`default_graph_dominance_equals_brute_force_full`].
 #[test]
@@ -183,10 +183,10 @@ fn default_graph_dominance_equals_brute_force_on_sampled_rows() {
 }
 
 /// Every ordered pair of the default graph (81,888², 6.7·10⁹ pairs) in brute force: about
-/// 30 s on two cores. Run it with `cargo test --profile ci --workspace --test it --
+/// 30 s on two idle cores (90 s measured while other builds ran). Run it with `cargo test --profile ci --workspace --test it --
 /// --ignored default_graph_dominance_equals_brute_force_full`.
 #[test]
-#[ignore = "every ordered pair of the default graph: about 30 s on two cores"]
+#[ignore = "every ordered pair of the default graph: 30-90 s on two cores"]
 fn default_graph_dominance_equals_brute_force_full() {
     let f = common::default_graph();
     let brute = brute_force_edges(&f.sites, &|_| {});
