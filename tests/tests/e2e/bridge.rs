@@ -385,7 +385,7 @@ fn plans_of_one_several_and_the_longest_step_run_to_success() {
         let (sim, log) = rig.sim(&[]);
         let (status, out, stderr) = rig.run(&ids(from, to));
         assert!(status.success(), "{from} -> {to}: {status}\n{stderr}");
-        assert_eq!(out["outcome"], "success", "{stderr}");
+        assert_eq!(out["outcome"], "succeeded", "{stderr}");
         assert_eq!(out["report"]["total_steps"].as_u64(), Some(steps as u64));
         assert_eq!(
             out["report"]["completed_steps"].as_u64(),
@@ -472,8 +472,8 @@ fn fault_plan() -> (u32, u32) {
 /// Asserts a failure at schedule number `at` (step `at / 5 + 1`) of kind `kind`, and that
 /// neither side saw any command after it.
 fn assert_failed_at(status: ExitStatus, out: &Value, log: &[Value], at: u64, kind: &str) {
-    assert_eq!(status.code(), Some(3), "exit status of a failed run");
-    assert_eq!(out["outcome"], "failure");
+    assert_eq!(status.code(), Some(1), "exit status of a failed run");
+    assert_eq!(out["outcome"], "failed");
     let f = &out["report"]["failure"];
     assert_eq!(f["fault"]["kind"], kind, "{f}");
     assert_eq!(f["step"].as_u64(), Some(at / 5 + 1), "{f}");
@@ -624,7 +624,7 @@ fn a_knocked_object_is_a_pose_mismatch_at_the_end_of_its_step() {
     // knock before its approach, but after it nothing does.
     let (_sim, log) = rig.sim(&["nudge@14:0.5"]);
     let (status, out, _) = rig.run(&ids(from, to));
-    assert_eq!(status.code(), Some(3));
+    assert_eq!(status.code(), Some(1));
     let f = &out["report"]["failure"];
     assert_eq!(f["fault"]["kind"], "pose_mismatch", "{f}");
     assert_eq!(f["step"].as_u64(), Some(3));
@@ -650,7 +650,7 @@ fn an_operator_estop_mid_motion_halts_the_run_in_place() {
         .expect("run kill");
     assert!(ok.success());
     let (status, out, stderr) = run.wait();
-    assert_eq!(status.code(), Some(3), "{stderr}");
+    assert_eq!(status.code(), Some(1), "{stderr}");
     let f = &out["report"]["failure"];
     assert_eq!(f["fault"]["kind"], "e_stop", "{f}");
     let at = f["schedule_seq"].as_u64().expect("a command failed");
