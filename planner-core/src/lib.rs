@@ -20,6 +20,8 @@
 //! * [`search`]: shortest plans on a mapped graph.
 //! * [`export`]: the JSON/CSV export that outside checks read.
 //! * [`pose`]: the pose conventions every part shares (angle wrap, pose metric).
+//! * [`query`]: every question of the planner service, answered from one graph
+//!   ([`query::Planner`]): the server and the command line both ask it.
 //! * [`capture`]: margins of poses and pose boxes, the configurations that capture a box
 //!   ([`capture::CaptureIndex`]) and robust plans ([`capture::RobustPlanner`]).
 
@@ -41,6 +43,7 @@ pub mod mesh;
 pub mod pipeline;
 pub mod pose;
 pub mod progress;
+pub mod query;
 pub mod region;
 pub mod search;
 
