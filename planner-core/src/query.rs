@@ -74,7 +74,9 @@ pub enum QueryError {
     #[error(transparent)]
     Plan(#[from] PlanError),
     /// No configuration captures the observed box.
-    #[error("no configuration captures the observed pose: every one's margin for the box is negative")]
+    #[error(
+        "no configuration captures the observed pose: every one's margin for the box is negative"
+    )]
     NoCapture,
     /// No configuration's pose lies in the goal region.
     #[error("no configuration's pose lies in the goal region")]

@@ -2,8 +2,7 @@
 //! against the transformed mesh, the box margin against a dense scan, the capture index
 //! against every configuration of a base face, robust plans against every shortest path.
 
-mod common;
-
+use super::common;
 use bytemuck::Zeroable;
 use nalgebra::Vector3;
 use planner_core::capture::{
@@ -23,17 +22,28 @@ use std::f64::consts::PI;
 use std::sync::OnceLock;
 
 /// A built graph, written and mapped, with its index.
-struct Fixture {
-    built: Built,
-    graph: Graph,
-    index: CaptureIndex,
-    poly: Polyhedron,
-    gripper: Gripper,
+pub struct Fixture {
+    pub built: &'static Built,
+    pub graph: Graph,
+    pub index: CaptureIndex,
+    pub poly: Polyhedron,
+    pub gripper: Gripper,
     _dir: tempfile::TempDir,
 }
 
 fn fixture(poly: Polyhedron, gripper: Gripper, method: EdgeMethod) -> Fixture {
-    let built = build(&poly, &gripper, ("bundled", "test"), method, &Quiet);
+    let built: &'static Built = Box::leak(Box::new(build(
+        &poly,
+        &gripper,
+        ("bundled", "test"),
+        method,
+        &Quiet,
+    )));
+    written(built, poly, gripper)
+}
+
+/// `built` written with distance labels and mapped, with its index.
+fn written(built: &'static Built, poly: Polyhedron, gripper: Gripper) -> Fixture {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("test.graph");
     let data = GraphData {
@@ -54,14 +64,15 @@ fn fixture(poly: Polyhedron, gripper: Gripper, method: EdgeMethod) -> Fixture {
     }
 }
 
-/// The default graph (bundled tetrahedron, bundled 5x5 gripper), built once per run.
-fn default_graph() -> &'static Fixture {
+/// The default graph (bundled tetrahedron, bundled 5x5 gripper), the one the other
+/// modules use, written with its labels once per run.
+pub fn default_graph() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
-        fixture(
+        written(
+            &common::default_graph().built,
             Polyhedron::bundled(),
             Gripper::bundled(),
-            EdgeMethod::Dominance,
         )
     })
 }
