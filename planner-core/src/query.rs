@@ -7,9 +7,7 @@
 //! (`model.md`, "Capture and robustness"): the box's margin for the capture, then each
 //! step's, and its robustness, the least of them.
 
-use crate::capture::{
-    Capture, CaptureError, CaptureIndex, PoseBox, RobustError, RobustPlanner, Start,
-};
+use crate::capture::{Capture, CaptureIndex, PoseBox, RobustError, RobustPlanner, Start};
 use crate::graph_file::Graph;
 use crate::pose::{lever, Pose};
 use crate::search::{PlanError, Searcher, Unreachable};
@@ -124,31 +122,31 @@ pub struct Planner<'g> {
     graph: &'g Graph,
     searcher: Searcher<'g>,
     robust: RobustPlanner<'g>,
-    captures: CaptureIndex,
+    captures: &'g CaptureIndex,
     lever: f64,
     plate: Plate,
 }
 
 impl<'g> Planner<'g> {
-    /// A planner on `graph`; builds the capture index (a few milliseconds on the default
-    /// graph).
-    pub fn new(graph: &'g Graph) -> Result<Planner<'g>, CaptureError> {
+    /// A planner on `graph` with its capture index (built once per graph with
+    /// [`CaptureIndex::new`], which refuses records it cannot read).
+    pub fn new(graph: &'g Graph, captures: &'g CaptureIndex) -> Planner<'g> {
         let meta = graph.meta();
         let g = &meta.gripper;
         let size = meta.object.size();
         let far = |cells: u32| (cells.saturating_sub(1)) as f64 * g.pitch + size;
-        Ok(Planner {
+        Planner {
             graph,
             searcher: Searcher::new(graph),
             robust: RobustPlanner::new(graph),
-            captures: CaptureIndex::new(graph)?,
+            captures,
             lever: lever(size),
             plate: Plate {
                 faces: meta.object.faces.len() as u32,
                 x: (-size, far(g.grid[0])),
                 y: (-size, far(g.grid[1])),
             },
-        })
+        }
     }
 
     /// The graph.
@@ -157,8 +155,8 @@ impl<'g> Planner<'g> {
     }
 
     /// The capture index (margins of poses, boxes and steps).
-    pub fn capture_index(&self) -> &CaptureIndex {
-        &self.captures
+    pub fn capture_index(&self) -> &'g CaptureIndex {
+        self.captures
     }
 
     /// The plan search (plain plans, nearest poses).
@@ -238,7 +236,7 @@ impl<'g> Planner<'g> {
         let answer = if q.robust {
             let r = self
                 .robust
-                .plan_with(&starts, &goals, &self.captures)
+                .plan_with(&starts, &goals, self.captures)
                 .map_err(robust_error)?;
             let mut margins = Vec::with_capacity(r.path.len());
             margins.push(r.start_margin);

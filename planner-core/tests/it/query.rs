@@ -34,7 +34,7 @@ fn check_margins(planner: &Planner, answer: &planner_core::query::Answer, first:
 #[test]
 fn plans_from_observed_boxes_start_at_the_closest_capture() {
     let f = default_graph();
-    let mut planner = Planner::new(&f.graph).expect("planner");
+    let mut planner = Planner::new(&f.graph, &f.index);
     let mut rng = StdRng::seed_from_u64(14);
     let n = f.graph.num_configs() as u32;
     let mut checked = 0;
@@ -94,7 +94,7 @@ fn plans_from_observed_boxes_start_at_the_closest_capture() {
 #[test]
 fn robust_plans_are_as_short_and_at_least_as_robust_as_plain_ones() {
     let f = default_graph();
-    let mut planner = Planner::new(&f.graph).expect("planner");
+    let mut planner = Planner::new(&f.graph, &f.index);
     let mut rng = StdRng::seed_from_u64(15);
     let n = f.graph.num_configs() as u32;
     let mut compared = 0;
@@ -120,7 +120,7 @@ fn robust_plans_are_as_short_and_at_least_as_robust_as_plain_ones() {
 #[test]
 fn plans_to_a_region_end_at_its_closest_member() {
     let f = default_graph();
-    let mut planner = Planner::new(&f.graph).expect("planner");
+    let mut planner = Planner::new(&f.graph, &f.index);
     let mut rng = StdRng::seed_from_u64(16);
     let n = f.graph.num_configs() as u32;
     let mut checked = 0;
@@ -153,7 +153,7 @@ fn plans_to_a_region_end_at_its_closest_member() {
 #[test]
 fn absurd_poses_and_empty_sets_are_refused_by_name() {
     let f = default_graph();
-    let mut planner = Planner::new(&f.graph).expect("planner");
+    let mut planner = Planner::new(&f.graph, &f.index);
     let far = Pose {
         base_face: 0,
         x: 1e100,
