@@ -85,6 +85,10 @@ pub fn classify(err: &(dyn std::error::Error + 'static), message: String) -> Fai
             let s = p.status();
             return Failure::new(exit_of(s), s.name(), message);
         }
+        if let Some(q) = e.downcast_ref::<planner_core::query::QueryError>() {
+            let s = q.status();
+            return Failure::new(exit_of(s), s.name(), message);
+        }
         cause = e.source();
     }
     Failure::bad_input(message)
@@ -100,7 +104,9 @@ pub fn exit_of(status: schemas::ipc::Status) -> Exit {
         | Status::UnreachableOtherComponent
         | Status::NotReachable
         | Status::StepLimitExceeded
-        | Status::NoConfigNearPose => Exit::NoPlan,
+        | Status::NoConfigNearPose
+        | Status::NoCapture
+        | Status::NoConfigInRegion => Exit::NoPlan,
         Status::UnknownKind
         | Status::BadVersion
         | Status::BadField

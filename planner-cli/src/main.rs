@@ -21,8 +21,11 @@ enum Command {
     Build(cli_build::BuildArgs),
     /// Write configurations.json and edges.csv (model.md's export) from a graph file.
     Export(cli_build::ExportArgs),
-    /// Plan in process on a graph file: the fewest steps from one configuration to another.
-    Plan(cli_build::PlanArgs),
+    /// Plan in process on a graph file: the fewest steps from a configuration or an
+    /// observed pose to a configuration, the one nearest a pose, or any in a region.
+    Plan(cmd::plan::PlanArgs),
+    /// List the configurations that capture an observed pose box, widest margin first.
+    Capture(cmd::capture::CaptureArgs),
     /// Serve path queries over iceoryx2 until SIGINT/SIGTERM (SIGHUP reloads the graph).
     Serve(cli_serve::ServeArgs),
     /// Ask a running server for a plan, a configuration, or its facts.
@@ -42,6 +45,7 @@ impl Command {
         match self {
             Command::Build(a) => a.json,
             Command::Plan(a) => a.json,
+            Command::Capture(a) => a.json,
             Command::Query(a) => a.json,
             Command::Loadtest(a) => a.json,
             Command::Export(_) | Command::Serve(_) | Command::Render(_) | Command::Demo(_) => false,
@@ -55,7 +59,8 @@ fn main() {
     let result = match cli.command {
         Command::Build(args) => cli_build::run_build(&args),
         Command::Export(args) => cli_build::run_export(&args),
-        Command::Plan(args) => cli_build::run_plan(&args),
+        Command::Plan(args) => cmd::plan::run(&args),
+        Command::Capture(args) => cmd::capture::run(&args),
         Command::Serve(args) => cli_serve::run(args),
         Command::Query(args) => cli_query::run(args),
         Command::Loadtest(args) => cli_loadtest::run(args),

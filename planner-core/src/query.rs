@@ -84,7 +84,7 @@ pub enum QueryError {
     NoConfigNearPose(u32),
     /// A pose the gripper cannot hold: a face the object does not have, or a position
     /// farther from the plate than the object's size.
-    #[error("{what} {value} is {reason}")]
+    #[error("{what} {} is {reason}", short(*value))]
     OffPlate {
         /// Which coordinate ("base face", "x", "y").
         what: &'static str,
@@ -105,6 +105,16 @@ impl QueryError {
             QueryError::NoConfigNearPose(_) => Status::NoConfigNearPose,
             QueryError::OffPlate { .. } => Status::BadField,
         }
+    }
+}
+
+/// A coordinate as a message shows it: plain when it is of a plate's size, else in
+/// exponent form (`1e100`, not a hundred digits).
+fn short(v: f64) -> String {
+    if v.abs() < 1e6 {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
     }
 }
 

@@ -10,8 +10,8 @@ use std::time::{Duration, Instant};
 use iceoryx2::node::Node;
 use iceoryx2::prelude::*;
 use schemas::ipc::{
-    decode_version, Field, Goal, PlanStep, Pose, ReplyHeader, Request, Status, WireRequest,
-    MAX_REPLY_CONFIGS, PROTOCOL_VERSION,
+    decode_version, Field, Goal, PlanStep, Pose, PoseBox, ReplyHeader, Request, Start, Status,
+    WireRequest, MAX_REPLY_CONFIGS, PROTOCOL_VERSION,
 };
 use thiserror::Error;
 
@@ -94,10 +94,16 @@ impl std::fmt::Display for Rejection {
                 f,
                 "protocol version mismatch: request had version {d}, server speaks {PROTOCOL_VERSION}"
             ),
-            Status::BadField => match Field::from_u32(d) {
-                Some(field) => write!(f, "invalid request field `{}`", field.name()),
-                None => write!(f, "invalid request field (code {d})"),
-            },
+            Status::BadField => {
+                match Field::from_u32(d) {
+                    Some(field) => write!(f, "invalid request field `{}`", field.name())?,
+                    None => write!(f, "invalid request field (code {d})")?,
+                }
+                match &self.text {
+                    Some(t) => write!(f, ": {t}"),
+                    None => Ok(()),
+                }
+            }
             Status::UnknownConfig => write!(f, "unknown configuration id {d}"),
             Status::StepLimitZero => write!(f, "the step limit must be at least 1"),
             Status::UnreachableOtherBaseFace => write!(
@@ -120,6 +126,13 @@ impl std::fmt::Display for Rejection {
                 write!(f, "no configuration rests on base face {d}")
             }
             Status::Internal => write!(f, "the server could not build the reply; retry"),
+            Status::NoCapture => write!(
+                f,
+                "no configuration captures the observed pose: every one's margin for the box is negative"
+            ),
+            Status::NoConfigInRegion => {
+                write!(f, "no configuration's pose lies in the goal region")
+            }
         }
     }
 }
@@ -349,30 +362,69 @@ impl PlannerClient {
         goal: Goal,
         max_steps: Option<u32>,
     ) -> Result<PlanReply, ClientError> {
+        self.plan_from(Start::Config(start), goal, max_steps, false)
+    }
+
+    /// A plan from `start` (an id, or an observed pose box: the plan then begins with the
+    /// configuration that captures it) to `goal`, robust when asked: among the plans with
+    /// the fewest steps, one whose least margin is the largest. Every configuration of the
+    /// reply carries its margin ([`PlanStep::margin`]).
+    pub fn plan_from(
+        &mut self,
+        start: Start,
+        goal: Goal,
+        max_steps: Option<u32>,
+        robust: bool,
+    ) -> Result<PlanReply, ClientError> {
         let max_steps = max_steps.unwrap_or(u32::MAX);
-        let ask = |client: &mut PlannerClient, offset: u32| {
-            client.call(&Request::Plan {
-                start,
-                goal,
-                max_steps,
-                offset,
-            })
-        };
+        let reply = self.whole(|offset| Request::Plan {
+            start,
+            goal,
+            max_steps,
+            offset,
+            robust,
+        })?;
+        if let Start::Config(start) = start {
+            if reply.configs.first().map(|s| s.id) != Some(start) {
+                return Err(ClientError::BadReply(format!(
+                    "plan does not begin at the start configuration {start}"
+                )));
+            }
+        }
+        if let Goal::Config(goal) = goal {
+            if reply.configs.last().map(|s| s.id) != Some(goal) {
+                return Err(ClientError::BadReply(format!(
+                    "plan does not end at the goal configuration {goal}"
+                )));
+            }
+        }
+        Ok(reply)
+    }
+
+    /// Every configuration that captures `observed`, widest margin first (each with the
+    /// box's margin in [`PlanStep::margin`]); none is an empty list.
+    pub fn captures(&mut self, observed: PoseBox) -> Result<PlanReply, ClientError> {
+        self.whole(|offset| Request::Capture { observed, offset })
+    }
+
+    /// The whole answer to the request `ask(offset)` builds, fetched in parts; if the
+    /// server swaps its graph between two parts, the question is asked again.
+    fn whole(&mut self, ask: impl Fn(u32) -> Request) -> Result<PlanReply, ClientError> {
         // A reload between parts restarts the question; more than a few in a row means
-        // the server reloads faster than the plan can be fetched.
+        // the server reloads faster than the answer can be fetched.
         'attempt: for _ in 0..4 {
-            let first = ask(self, 0)?;
+            let first = self.call(&ask(0))?;
             let (generation, total) = (first.header.generation, first.header.total as usize);
             let graph_hash = first.header.graph_hash;
             let mut configs = first.steps;
             while configs.len() < total {
-                let part = ask(self, configs.len() as u32)?;
+                let part = self.call(&ask(configs.len() as u32))?;
                 if part.header.generation != generation {
                     continue 'attempt;
                 }
                 if part.header.total as usize != total || part.steps.is_empty() {
                     return Err(ClientError::BadReply(format!(
-                        "part at {} of a {total}-configuration plan says total {} with {} configurations",
+                        "part at {} of a {total}-configuration answer says total {} with {} configurations",
                         configs.len(),
                         part.header.total,
                         part.steps.len()
@@ -380,25 +432,14 @@ impl PlannerClient {
                 }
                 configs.extend_from_slice(&part.steps);
             }
-            if configs.first().map(|s| s.id) != Some(start) {
-                return Err(ClientError::BadReply(format!(
-                    "plan does not begin at the start configuration {start}"
-                )));
-            }
-            if let Goal::Config(goal) = goal {
-                if configs.last().map(|s| s.id) != Some(goal) {
-                    return Err(ClientError::BadReply(format!(
-                        "plan does not end at the goal configuration {goal}"
-                    )));
-                }
-            }
             return Ok(PlanReply {
                 configs,
                 graph_hash,
             });
         }
         Err(ClientError::BadReply(
-            "the server swapped graphs while every attempt to fetch the plan was under way".into(),
+            "the server swapped graphs while every attempt to fetch the answer was under way"
+                .into(),
         ))
     }
 

@@ -4,6 +4,8 @@
 //!
 //! * [`server`]: the serving loop (maps a graph file, answers [`schemas::ipc`] requests,
 //!   reloads on request or SIGHUP, stops on SIGINT/SIGTERM).
+//! * [`served`]: a graph as the server holds it: a validated private copy, its capture
+//!   index, the stamp of the file it came from.
 //! * [`client`]: [`client::PlannerClient`], a blocking client with a timeout on every call.
 //! * [`echo`]: an echo service with the planner's message types, the raw IPC baseline.
 //! * [`loadtest`]: the load-test harness measuring the planner against the echo baseline.
@@ -13,5 +15,6 @@
 pub mod client;
 pub mod echo;
 pub mod loadtest;
+pub mod served;
 pub mod server;
 pub mod transport;

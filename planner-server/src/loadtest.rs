@@ -24,7 +24,7 @@ use planner_core::graph_file::Graph;
 use planner_core::search::Searcher;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
-use schemas::ipc::{Goal, Request, Status, WireRequest, MAX_REPLY_CONFIGS};
+use schemas::ipc::{Goal, Request, Start, Status, WireRequest, MAX_REPLY_CONFIGS};
 use serde::Serialize;
 use thiserror::Error;
 
@@ -106,7 +106,10 @@ pub enum LoadtestError {
     Client(#[from] ClientError),
     /// The graph file could not be mapped.
     #[error(transparent)]
-    Graph(#[from] ServerError),
+    Graph(#[from] planner_core::graph_file::GraphFileError),
+    /// The in-process server could not start.
+    #[error(transparent)]
+    Server(#[from] ServerError),
     /// The server did not say which file it serves and none was given.
     #[error("the server did not report its graph path; pass --graph FILE")]
     NoGraphPath,
@@ -333,10 +336,11 @@ fn ask_planner(client: &mut PlannerClient, case: &Case) -> Outcome {
 fn ask_echo(client: &mut PlannerClient, case: &Case) -> Outcome {
     let base = WireRequest::encode(
         &Request::Plan {
-            start: case.start,
+            start: Start::Config(case.start),
             goal: Goal::Config(case.goal),
             max_steps: u32::MAX,
             offset: 0,
+            robust: false,
         },
         0,
     );
@@ -549,7 +553,7 @@ pub fn run(cfg: &LoadtestConfig) -> Result<LoadtestReport, LoadtestError> {
         .clone()
         .or(info.graph_path.clone())
         .ok_or(LoadtestError::NoGraphPath)?;
-    let graph = server::open_graph(&path)?;
+    let graph = Graph::open(&path)?;
     if graph.graph_hash() != info.graph_hash {
         return Err(LoadtestError::HashMismatch {
             server: info.graph_hash,

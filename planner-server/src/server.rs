@@ -20,14 +20,16 @@ use std::time::{Duration, Instant};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::node::Node;
 use iceoryx2::prelude::*;
-use planner_core::graph_file::{Graph, GraphFileError};
-use planner_core::search::{PlanError, Searcher};
+use planner_core::graph_file::Graph;
+use planner_core::query::{Destination, Origin, Planner, QueryError, Question};
+use planner_core::search::PlanError;
 use schemas::ipc::{
-    encode_version, Field, Goal, PlanStep, Pose, ReplyHeader, Request, Status, WireRequest,
-    MAX_REPLY_CONFIGS, PROTOCOL_VERSION,
+    encode_version, Field, Goal, PlanStep, PoseBox, ReplyHeader, Request, Start, Status,
+    WireRequest, MAX_REPLY_CONFIGS, PROTOCOL_VERSION,
 };
 use thiserror::Error;
 
+use crate::served::{FileStamp, LoadError, Served};
 use crate::transport::{self, Backoff, BackoffPolicy, ServerPort};
 
 /// An accepted request awaiting its reply.
@@ -55,7 +57,7 @@ pub enum ServerError {
         path: PathBuf,
         /// What is wrong with it.
         #[source]
-        source: GraphFileError,
+        source: LoadError,
     },
     /// iceoryx2 refused to set up the node, the service or the port.
     #[error("cannot set up service `{service}`: {reason}")]
@@ -108,9 +110,9 @@ pub struct ServerStats {
     pub dead_nodes_cleaned: u64,
 }
 
-/// Opens and validates a graph file, with the path in the error.
-pub fn open_graph(path: &Path) -> Result<Graph, ServerError> {
-    Graph::open(path).map_err(|source| ServerError::Graph {
+/// Reads, validates and indexes a graph file for serving, with the path in the error.
+pub fn load_graph(path: &Path) -> Result<Served, ServerError> {
+    Served::load(path).map_err(|source| ServerError::Graph {
         path: path.to_path_buf(),
         source,
     })
@@ -122,13 +124,15 @@ pub struct PlannerServer {
     port: ServerPort,
     service: transport::PlannerService,
     node: Node<ipc::Service>,
-    graph: Graph,
+    served: Served,
     config: ServerConfig,
     stats: ServerStats,
     /// Requests taken from the port and not yet answered.
     queue: VecDeque<Active>,
     /// The reload in progress, if any.
     loading: Option<Loading>,
+    /// The file's stamp when it last changed under us and a reload was started for it.
+    changed: Option<FileStamp>,
     /// Graphs served so far minus one (see [`ReplyHeader::generation`]).
     generation: u64,
 }
@@ -138,14 +142,14 @@ enum Outcome {
     /// Shut down.
     Shutdown,
     /// A new graph was opened; serve it, then answer the Reload requests waiting for it.
-    Swap(Box<Graph>, Vec<Active>),
+    Swap(Box<Served>, Vec<Active>),
 }
 
 /// A reload in progress: the new file is opened and validated on a helper thread (for the
 /// default graph with its labels that takes about 100 ms), while this thread keeps
 /// answering from the old graph.
 struct Loading {
-    result: mpsc::Receiver<Result<Graph, String>>,
+    result: mpsc::Receiver<Result<Served, String>>,
     /// Reload requests to answer once the new graph is in (or has failed).
     waiting: Vec<Active>,
     /// A reload was asked for again while this one ran: the file may have changed since.
@@ -162,7 +166,7 @@ impl Loading {
         let spawned = std::thread::Builder::new()
             .name("graph-reload".into())
             .spawn(move || {
-                let _ = tx.send(Graph::open(&path).map_err(|e| format!("reload failed: {e}")));
+                let _ = tx.send(Served::load(&path).map_err(|e| format!("reload failed: {e}")));
             });
         if let Err(e) = spawned {
             // No thread, no reload: reported like any failed one.
@@ -181,7 +185,7 @@ impl PlannerServer {
     /// Maps the graph, cleans up after dead nodes, and creates the service and server port.
     pub fn start(mut config: ServerConfig) -> Result<PlannerServer, ServerError> {
         // The graph first: a bad file must not leave a service behind.
-        let graph = open_graph(&config.graph)?;
+        let served = load_graph(&config.graph)?;
         // Absolute (symlinks kept, so a re-pointed link is followed on reload) because
         // clients read the path from Info replies, from another working directory.
         if let Ok(abs) = std::path::absolute(&config.graph) {
@@ -213,7 +217,7 @@ impl PlannerServer {
             port,
             service,
             node,
-            graph,
+            served,
             config,
             stats: ServerStats {
                 dead_nodes_cleaned: cleanup.cleanups,
@@ -221,13 +225,14 @@ impl PlannerServer {
             },
             queue: VecDeque::new(),
             loading: None,
+            changed: None,
             generation: 0,
         })
     }
 
     /// The graph currently served.
     pub fn graph(&self) -> &Graph {
-        &self.graph
+        &self.served.graph
     }
 
     /// Serves until `control.shutdown` is set, then returns the counters. Dropping the
@@ -236,34 +241,37 @@ impl PlannerServer {
         loop {
             let outcome = {
                 let mut ctx = Ctx::new(
-                    &self.graph,
+                    &self.served,
                     self.generation,
                     &self.config.graph,
                     &self.node,
                     &mut self.stats,
                     &mut self.loading,
+                    &mut self.changed,
                 );
                 ctx.serve(&self.port, control, &mut self.queue)
             };
             match outcome {
                 Outcome::Shutdown => break,
-                Outcome::Swap(graph, waiting) => {
-                    self.graph = *graph;
+                Outcome::Swap(served, waiting) => {
+                    self.served = *served;
                     self.generation += 1;
                     self.stats.reloads += 1;
+                    let g = &self.served.graph;
                     tracing::info!(
-                        configs = self.graph.num_configs(),
-                        edges = self.graph.num_edges(),
-                        hash = format_args!("{:016x}", self.graph.graph_hash()),
+                        configs = g.num_configs(),
+                        edges = g.num_edges(),
+                        hash = format_args!("{:016x}", g.graph_hash()),
                         "reloaded graph"
                     );
                     let mut ctx = Ctx::new(
-                        &self.graph,
+                        &self.served,
                         self.generation,
                         &self.config.graph,
                         &self.node,
                         &mut self.stats,
                         &mut self.loading,
+                        &mut self.changed,
                     );
                     for active in waiting {
                         let wire = *active.payload();
@@ -288,44 +296,48 @@ impl PlannerServer {
 /// as one serving period.
 struct Ctx<'g> {
     graph: &'g Graph,
+    served: &'g Served,
     generation: u64,
-    searcher: Searcher<'g>,
+    planner: Planner<'g>,
     path: &'g Path,
     node: &'g Node<ipc::Service>,
     stats: &'g mut ServerStats,
     loading: &'g mut Option<Loading>,
+    changed: &'g mut Option<FileStamp>,
     jaw_max: f64,
-    num_faces: u32,
-    /// Length that weighs an angle difference against a position difference in Locate.
-    locate_scale: f64,
     steps: Vec<PlanStep>,
     version: u32,
 }
+
+/// How often the loop looks whether the graph file changed.
+const LOOK_INTERVAL: Duration = Duration::from_secs(1);
 
 /// How often the loop looks for dead clients (whose slots would otherwise stay taken).
 const CLEANUP_INTERVAL: Duration = Duration::from_secs(2);
 
 impl<'g> Ctx<'g> {
     fn new(
-        graph: &'g Graph,
+        served: &'g Served,
         generation: u64,
         path: &'g Path,
         node: &'g Node<ipc::Service>,
         stats: &'g mut ServerStats,
         loading: &'g mut Option<Loading>,
+        changed: &'g mut Option<FileStamp>,
     ) -> Ctx<'g> {
+        let graph = &served.graph;
         let meta = graph.meta();
         Ctx {
             graph,
+            served,
             generation,
-            searcher: Searcher::new(graph),
+            planner: Planner::new(graph, &served.captures),
             path,
             node,
             stats,
             loading,
+            changed,
             jaw_max: meta.gripper.jaw_max,
-            num_faces: meta.object.faces.len() as u32,
-            locate_scale: planner_core::pose::lever(meta.object.size()),
             steps: Vec::with_capacity(MAX_REPLY_CONFIGS),
             version: server_version(),
         }
@@ -346,6 +358,7 @@ impl<'g> Ctx<'g> {
     ) -> Outcome {
         let mut backoff = Backoff::new(BackoffPolicy::SERVER);
         let mut last_cleanup = Instant::now();
+        let mut last_look = Instant::now();
         let mut last_receive_error: Option<Instant> = None;
         loop {
             while let Some(active) = queue.pop_front() {
@@ -390,12 +403,33 @@ impl<'g> Ctx<'g> {
                 }
                 last_cleanup = Instant::now();
             }
+            if last_look.elapsed() > LOOK_INTERVAL {
+                last_look = Instant::now();
+                self.look_at_the_file();
+            }
             if queue.is_empty() {
                 backoff.idle();
             } else {
                 backoff.reset();
             }
         }
+    }
+
+    /// Reloads when the file no longer is what was read: the copy keeps answering until
+    /// the new content validates, and content that does not is tried again only after the
+    /// file changes once more.
+    fn look_at_the_file(&mut self) {
+        let now = FileStamp::of(self.path);
+        if now == self.served.stamp || now == *self.changed || self.loading.is_some() {
+            return;
+        }
+        tracing::warn!(
+            file = %self.path.display(),
+            "the graph file changed on disk; answering from the copy validated at load until \
+             the new content validates"
+        );
+        *self.changed = now;
+        self.ask_reload(None);
     }
 
     /// Starts a reload (or, if one is running, asks for another after it: the file may
@@ -481,7 +515,23 @@ impl<'g> Ctx<'g> {
                 goal,
                 max_steps,
                 offset,
-            } => self.plan(active, header, start, goal, max_steps, offset),
+                robust,
+            } => {
+                let question = match question(start, goal, max_steps, robust) {
+                    Ok(q) => q,
+                    Err(field) => {
+                        self.refuse(active, header, field, None);
+                        return None;
+                    }
+                };
+                match self.planner.plan(&question) {
+                    Ok(answer) => {
+                        let margins = answer.margins;
+                        self.reply_ids(active, header, &answer.path, offset, |i| margins[i]);
+                    }
+                    Err(e) => self.query_error(active, header, &e, max_steps, &start, &goal),
+                }
+            }
             Request::Describe { id } => match self.graph.config(id) {
                 Some(rec) => {
                     let step = PlanStep::from_record(id, rec, self.jaw_max);
@@ -489,7 +539,7 @@ impl<'g> Ctx<'g> {
                 }
                 None => self.error(active, header, Status::UnknownConfig, id),
             },
-            Request::Locate { pose } => match self.locate(&pose) {
+            Request::Locate { pose } => match self.planner.nearest(&pose) {
                 Ok(id) => match self.graph.config(id) {
                     Some(rec) => {
                         let step = PlanStep::from_record(id, rec, self.jaw_max);
@@ -497,8 +547,30 @@ impl<'g> Ctx<'g> {
                     }
                     None => self.error(active, header, Status::Internal, id),
                 },
-                Err((status, detail)) => self.error(active, header, status, detail),
+                Err(e) => {
+                    let start = Start::Observed(PoseBox::exact(pose));
+                    self.query_error(active, header, &e, 0, &start, &Goal::Config(0))
+                }
             },
+            Request::Capture { observed, offset } => {
+                let captures = match capture_box(&observed, true) {
+                    Ok(b) => self.planner.captures(&b),
+                    Err(field) => {
+                        self.refuse(active, header, field, None);
+                        return None;
+                    }
+                };
+                match captures {
+                    Ok(list) => {
+                        let ids: Vec<u32> = list.iter().map(|c| c.id).collect();
+                        self.reply_ids(active, header, &ids, offset, |i| list[i].margin);
+                    }
+                    Err(e) => {
+                        let start = Start::Observed(observed);
+                        self.query_error(active, header, &e, 0, &start, &Goal::Config(0))
+                    }
+                }
+            }
             Request::Info => {
                 let mut header = header;
                 header.set_text(&self.path.to_string_lossy(), false);
@@ -509,71 +581,82 @@ impl<'g> Ctx<'g> {
         None
     }
 
-    /// The nearest configuration to a pose, or the error reply's status and detail.
-    fn locate(&self, pose: &Pose) -> Result<u32, (Status, u32)> {
-        if pose.base_face >= self.num_faces {
-            return Err((Status::BadField, Field::BaseFace as u32));
-        }
-        self.searcher
-            .nearest(
-                pose.base_face,
-                pose.x,
-                pose.y,
-                pose.theta,
-                self.locate_scale,
-            )
-            .ok_or((Status::NoConfigNearPose, pose.base_face))
-    }
-
-    fn plan(
+    /// Replies with the configurations `ids` from `offset` on (at most one reply's worth),
+    /// each with `margin(index)`; `total` says how many the whole answer has.
+    fn reply_ids(
         &mut self,
         active: Active,
         header: ReplyHeader,
-        start: u32,
-        goal: Goal,
-        limit: u32,
+        ids: &[u32],
         offset: u32,
+        margin: impl Fn(usize) -> f64,
     ) {
-        let goal_id = match goal {
-            Goal::Config(id) => id,
-            Goal::Pose(pose) => match self.locate(&pose) {
-                Ok(id) => id,
-                Err((status, detail)) => return self.error(active, header, status, detail),
-            },
-        };
-        // u32::MAX is the protocol's "no limit"; the library may search differently
-        // without one, and answers must equal what it says for the same question.
-        let max_steps = (limit != u32::MAX).then_some(limit);
-        // A later part of a long answer is computed afresh: the search is deterministic,
-        // and keeping answers around for clients that may never come back is not worth it.
-        match self.searcher.plan(start, goal_id, max_steps) {
-            Ok(plan) => {
-                let total = plan.path.len();
-                let first = offset as usize;
-                if first >= total {
-                    return self.error(active, header, Status::BadField, Field::Offset as u32);
+        let total = ids.len();
+        let first = offset as usize;
+        // An empty answer (no capture) is whole at offset 0; past the end, a bad offset.
+        if first > total || (first == total && total > 0) {
+            return self.error(active, header, Status::BadField, Field::Offset as u32);
+        }
+        let end = total.min(first + MAX_REPLY_CONFIGS);
+        self.steps.clear();
+        for (i, &id) in ids.iter().enumerate().take(end).skip(first) {
+            match self.graph.config(id) {
+                Some(rec) => {
+                    let mut step = PlanStep::from_record(id, rec, self.jaw_max);
+                    step.margin = margin(i);
+                    self.steps.push(step);
                 }
-                let window = &plan.path[first..total.min(first + MAX_REPLY_CONFIGS)];
-                self.steps.clear();
-                for &id in window {
-                    match self.graph.config(id) {
-                        Some(rec) => self
-                            .steps
-                            .push(PlanStep::from_record(id, rec, self.jaw_max)),
-                        // The library returned an id its own graph does not have.
-                        None => return self.error(active, header, Status::Internal, id),
-                    }
-                }
-                let mut header = header;
-                header.total = total as u32;
-                header.offset = offset;
-                let steps = std::mem::take(&mut self.steps);
-                self.send(active, header, Status::Ok, (total - 1) as u32, &steps);
-                self.steps = steps;
+                // The library returned an id its own graph does not have.
+                None => return self.error(active, header, Status::Internal, id),
             }
-            Err(e) => {
-                let (status, detail) = plan_error_status(&e, limit);
-                self.error(active, header, status, detail);
+        }
+        let mut header = header;
+        header.total = total as u32;
+        header.offset = offset;
+        let steps = std::mem::take(&mut self.steps);
+        // For a plan, the number of steps; for a capture list, nothing.
+        let n = if header.kind == schemas::ipc::kind::PLAN {
+            total.saturating_sub(1) as u32
+        } else {
+            0
+        };
+        self.send(active, header, Status::Ok, n, &steps);
+        self.steps = steps;
+    }
+
+    /// Refuses a request naming `field` (and why, when there is more to say than its name).
+    fn refuse(&mut self, active: Active, header: ReplyHeader, field: Field, why: Option<&str>) {
+        let mut header = header;
+        if let Some(why) = why {
+            header.set_text(why, true);
+        }
+        self.error(active, header, Status::BadField, field as u32);
+    }
+
+    /// The reply to a question the library could not answer.
+    fn query_error(
+        &mut self,
+        active: Active,
+        header: ReplyHeader,
+        e: &QueryError,
+        limit: u32,
+        start: &Start,
+        goal: &Goal,
+    ) {
+        match e {
+            QueryError::Plan(p) => {
+                let (status, detail) = plan_error_status(p, limit);
+                self.error(active, header, status, detail)
+            }
+            QueryError::NoConfigNearPose(face) => {
+                self.error(active, header, Status::NoConfigNearPose, *face)
+            }
+            QueryError::OffPlate { what, value, .. } => {
+                let field = off_plate_field(what, *value, start, goal);
+                self.refuse(active, header, field, Some(&e.to_string()))
+            }
+            QueryError::NoCapture | QueryError::NoConfigInRegion => {
+                self.error(active, header, e.status(), 0)
             }
         }
     }
@@ -629,6 +712,71 @@ impl<'g> Ctx<'g> {
         };
         tracing::debug!(failure, "reply not delivered");
         self.stats.send_failures += 1;
+    }
+}
+
+/// The library's box for a wire box (`observed`: the start's fields, else the goal's),
+/// or the field it refuses.
+fn capture_box(b: &PoseBox, observed: bool) -> Result<planner_core::capture::PoseBox, Field> {
+    planner_core::capture::PoseBox::new(b.pose, b.dx, b.dy, b.dtheta).map_err(|e| {
+        use planner_core::capture::BoxError;
+        let what = match e {
+            BoxError::NotFinite { what } | BoxError::Negative { what } => what,
+        };
+        let (o, g) = match what {
+            "x" => (Field::ObservedX, Field::GoalX),
+            "y" => (Field::ObservedY, Field::GoalY),
+            "θ" => (Field::ObservedTheta, Field::GoalTheta),
+            "dx" => (Field::ObservedDx, Field::GoalDx),
+            "dy" => (Field::ObservedDy, Field::GoalDy),
+            _ => (Field::ObservedDtheta, Field::GoalDtheta),
+        };
+        if observed {
+            o
+        } else {
+            g
+        }
+    })
+}
+
+/// The library's question for a decoded plan request, or the field it refuses.
+fn question(start: Start, goal: Goal, max_steps: u32, robust: bool) -> Result<Question, Field> {
+    Ok(Question {
+        from: match start {
+            Start::Config(id) => Origin::Config(id),
+            Start::Observed(b) => Origin::Observed(capture_box(&b, true)?),
+        },
+        to: match goal {
+            Goal::Config(id) => Destination::Config(id),
+            Goal::Pose(p) => Destination::Nearest(p),
+            Goal::Region(b) => Destination::Region(capture_box(&b, false)?),
+        },
+        // u32::MAX is the protocol's "no limit"; the library may search differently
+        // without one, and answers must equal what it says for the same question.
+        max_steps: (max_steps != u32::MAX).then_some(max_steps),
+        robust,
+    })
+}
+
+/// The field of a pose the library found off the plate: the start's when its value is
+/// the start's, else the goal's.
+fn off_plate_field(what: &str, value: f64, start: &Start, goal: &Goal) -> Field {
+    let observed = match start {
+        Start::Observed(b) => Some(b.pose),
+        Start::Config(_) => None,
+    };
+    let of_start = observed.is_some_and(|p| match what {
+        "x" => p.x == value,
+        "y" => p.y == value,
+        _ => f64::from(p.base_face) == value,
+    }) || matches!(goal, Goal::Config(_));
+    match (what, of_start) {
+        ("x", true) => Field::ObservedX,
+        ("y", true) => Field::ObservedY,
+        (_, true) => Field::ObservedBaseFace,
+        ("x", false) => Field::GoalX,
+        ("y", false) => Field::GoalY,
+        _ => Field::GoalBaseFace,
     }
 }
 

@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use cli_contract::doc::{graph_hash, Configuration};
+
 use cli_contract::exit::{Exit, Failure};
 use cli_contract::outln;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -13,7 +13,6 @@ use planner_core::graph_file::{
 use planner_core::grasp::Limits;
 use planner_core::mesh::Polyhedron;
 use planner_core::pipeline::{build_within, BuildLimits, EdgeMethod, Progress};
-use planner_core::search::Searcher;
 use planner_core::Gripper;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -341,91 +340,4 @@ pub fn run_export(args: &ExportArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
-}
-
-/// Arguments of `planner plan`.
-#[derive(Args, Debug)]
-pub struct PlanArgs {
-    /// The graph file.
-    #[arg(long)]
-    pub graph: PathBuf,
-    /// Start configuration id.
-    #[arg(long)]
-    pub from: u32,
-    /// Goal configuration id.
-    #[arg(long)]
-    pub to: u32,
-    /// Refuse plans longer than this many steps.
-    #[arg(long)]
-    pub max_steps: Option<u32>,
-    /// Print one JSON object instead of text.
-    #[arg(long)]
-    pub json: bool,
-}
-
-/// `planner plan`: exit status 0 with the plan; 1 when there is none, 2 for an unknown
-/// id (the reason in the error, and as `status` in the JSON error document).
-pub fn run_plan(args: &PlanArgs) -> Result<()> {
-    let graph = Graph::open(&args.graph)?;
-    let mut searcher = Searcher::new(&graph);
-    let start = Instant::now();
-    let plan = searcher
-        .plan(args.from, args.to, args.max_steps)
-        .map_err(|e| {
-            anyhow::Error::new(e).context(format!("no plan from {} to {}", args.from, args.to))
-        })?;
-    let micros = start.elapsed().as_secs_f64() * 1e6;
-    if args.json {
-        let jaw_max = graph.meta().gripper.jaw_max;
-        let configurations: Vec<Configuration> = plan
-            .path
-            .iter()
-            .filter_map(|&id| {
-                graph
-                    .config(id)
-                    .map(|c| Configuration::of_record(id, c, jaw_max))
-            })
-            .collect();
-        cli_contract::out::json(json!({
-            "status": "ok",
-            "from": args.from,
-            "to": args.to,
-            "steps": plan.steps(),
-            "path": plan.path,
-            "graph_hash": graph_hash(graph.graph_hash()),
-            "configurations": configurations,
-            "micros": micros,
-        }));
-    } else {
-        print_plan_text(&graph, &plan.path);
-    }
-    Ok(())
-}
-
-/// Print a plan as a table: each step's pins, extensions, δ0, δ'(b) and pose.
-pub fn print_plan_text(graph: &Graph, path: &[u32]) {
-    let jaw_max = graph.meta().gripper.jaw_max;
-    outln!("plan: {} steps", path.len().saturating_sub(1));
-    outln!(" step     id  base  pins (face:q,r,k)                       δ0       δ'        x        y     θ(deg)");
-    for (step, &id) in path.iter().enumerate() {
-        let Some(c) = graph.config(id) else { continue };
-        let pins: Vec<String> = (0..3)
-            .map(|i| {
-                format!(
-                    "{}:{},{},{}",
-                    c.faces[i], c.pins[i][0], c.pins[i][1], c.pins[i][2]
-                )
-            })
-            .collect();
-        outln!(
-            "{step:>5} {id:>6} {:>5}  {:<38} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.3}",
-            c.base_face,
-            pins.join(" "),
-            c.jaw,
-            c.jaw_usable(jaw_max),
-            c.x,
-            c.y,
-            planner_core::pose::wrap_angle(c.theta).to_degrees()
-        );
-    }
 }

@@ -1,9 +1,12 @@
 //! One module per `planner` subcommand: its arguments and what it runs.
 
 pub mod build;
+pub mod capture;
 pub mod demo;
 pub mod loadtest;
+pub mod plan;
 pub mod query;
+pub mod question;
 pub mod render;
 pub mod serve;
 pub mod services;

@@ -1,79 +1,44 @@
 //! `planner query`: ask a running server for a plan (or for server facts).
 //!
 //! ```text
-//! planner query --from ID --to ID [--max-steps N] [--service NAME] [--json]
-//! planner query --from ID --goal-pose BASE,X,Y,THETA ...
+//! planner query (--from ID | --from-pose B,X,Y,T [--uncertainty DX,DY,DT])
+//!               (--to ID | --goal-pose B,X,Y,T [--goal-tolerance DX,DY,DT])
+//!               [--max-steps N] [--robust] [--service NAME] [--json]
+//! planner query --capture --from-pose B,X,Y,T [--uncertainty DX,DY,DT] ...
 //! planner query --info | --reload | --describe ID ...
 //! ```
 
 use cli_contract::outln;
-use std::str::FromStr;
 use std::time::Duration;
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use clap::Args;
 use cli_contract::doc::{graph_hash, Configuration};
-use schemas::ipc::{Goal, PlanStep, Pose};
+use schemas::ipc::{PlanStep, Start};
+
+use super::question::{answer_doc, QuestionArgs};
 
 use planner_server::client::{PlannerClient, ServerInfo};
 use planner_server::transport::DEFAULT_SERVICE;
 
-/// A pose on the command line: `BASE,X,Y,THETA`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PoseArg(pub Pose);
-
-impl FromStr for PoseArg {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-        let [base, x, y, theta] = parts.as_slice() else {
-            return Err(format!("expected BASE,X,Y,THETA, got `{s}`"));
-        };
-        let num = |name: &str, v: &str| -> Result<f64, String> {
-            let f: f64 = v
-                .parse()
-                .map_err(|_| format!("{name} `{v}` is not a number"))?;
-            if f.is_finite() {
-                Ok(f)
-            } else {
-                Err(format!("{name} must be finite"))
-            }
-        };
-        Ok(PoseArg(Pose {
-            base_face: base
-                .parse()
-                .map_err(|_| format!("BASE `{base}` is not a face number"))?,
-            x: num("X", x)?,
-            y: num("Y", y)?,
-            theta: num("THETA", theta)?,
-        }))
-    }
-}
-
 /// Arguments of `planner query`.
 #[derive(Args, Debug, Clone)]
 pub struct QueryArgs {
-    /// Start configuration id.
-    #[arg(long, value_name = "ID", required_unless_present_any = ["info", "reload", "describe"])]
-    pub from: Option<u32>,
-    /// Goal configuration id.
-    #[arg(long, value_name = "ID", conflicts_with = "goal_pose")]
-    pub to: Option<u32>,
-    /// Goal pose instead of an id: the configuration nearest to it on that base face.
-    #[arg(long, value_name = "BASE,X,Y,THETA", allow_hyphen_values = true)]
-    pub goal_pose: Option<PoseArg>,
-    /// Largest acceptable number of steps (default: no limit).
-    #[arg(long, value_name = "N")]
-    pub max_steps: Option<u32>,
+    /// The plan to ask for (the default request).
+    #[command(flatten)]
+    pub question: QuestionArgs,
+    /// Ask for the configurations that capture the observed pose (--from-pose,
+    /// --uncertainty) instead of a plan.
+    #[arg(long, requires = "from_pose", conflicts_with_all = ["to", "goal_pose", "robust"])]
+    pub capture: bool,
     /// Print the server's facts (graph hash, sizes, version, graph path) instead.
-    #[arg(long, conflicts_with_all = ["from", "to", "goal_pose", "reload", "describe"])]
+    #[arg(long, conflicts_with_all = ["from", "from_pose", "to", "goal_pose", "reload", "describe"])]
     pub info: bool,
     /// Ask the server to reopen its graph file.
-    #[arg(long, conflicts_with_all = ["from", "to", "goal_pose", "describe"])]
+    #[arg(long, conflicts_with_all = ["from", "from_pose", "to", "goal_pose", "describe"])]
     pub reload: bool,
     /// Print one configuration instead.
-    #[arg(long, value_name = "ID", conflicts_with_all = ["from", "to", "goal_pose"])]
+    #[arg(long, value_name = "ID", conflicts_with_all = ["from", "from_pose", "to", "goal_pose"])]
     pub describe: Option<u32>,
     /// The iceoryx2 service name of the server.
     #[arg(long, value_name = "NAME", default_value = DEFAULT_SERVICE)]
@@ -169,51 +134,58 @@ pub fn run(args: QueryArgs) -> anyhow::Result<()> {
         return Ok(());
     }
 
-    let start = args.from.context("--from is required")?;
-    let goal = match (args.to, args.goal_pose) {
-        (Some(id), None) => Goal::Config(id),
-        (None, Some(PoseArg(pose))) => Goal::Pose(pose),
-        _ => bail!("give the goal as --to ID or as --goal-pose BASE,X,Y,THETA"),
-    };
-    let plan = client.plan(start, goal, args.max_steps)?;
+    let (start, goal) = args.question.wire()?;
+    if args.capture {
+        let Start::Observed(observed) = start else {
+            bail!("--capture needs the observed pose: --from-pose BASE,X,Y,THETA");
+        };
+        let reply = client.captures(observed)?;
+        if args.json {
+            let entries: Vec<_> = reply
+                .configs
+                .iter()
+                .map(|s| serde_json::json!({"id": s.id, "margin": s.margin}))
+                .collect();
+            let mut doc = serde_json::Map::new();
+            doc.insert("status".into(), "ok".into());
+            args.question.echo(&mut doc);
+            doc.insert("captures".into(), entries.into());
+            doc.insert("graph_hash".into(), graph_hash(reply.graph_hash).into());
+            cli_contract::out::json(serde_json::Value::Object(doc));
+        } else if reply.configs.is_empty() {
+            outln!("no configuration captures this pose box");
+        } else {
+            for s in &reply.configs {
+                outln!("{}  margin {:.4} mm", step_line(s), s.margin);
+            }
+        }
+        return Ok(());
+    }
+    let plan = client.plan_from(start, goal, args.question.max_steps, args.question.robust)?;
+    let configurations: Vec<Configuration> =
+        plan.configs.iter().map(Configuration::of_step).collect();
+    let margins: Vec<f64> = plan.configs.iter().map(|s| s.margin).collect();
     if args.json {
-        let configurations: Vec<Configuration> =
-            plan.configs.iter().map(Configuration::of_step).collect();
-        cli_contract::out::json(serde_json::json!({
-            "status": "ok",
-            "from": start,
-            "to": plan.configs.last().map(|s| s.id),
-            "steps": plan.num_steps(),
-            "path": plan.path(),
-            "graph_hash": graph_hash(plan.graph_hash),
-            "configurations": configurations,
-        }));
+        cli_contract::out::json(answer_doc(
+            &args.question,
+            &configurations,
+            &margins,
+            plan.graph_hash,
+        ));
     } else {
         outln!(
             "plan {} -> {}: {} steps",
-            start,
-            plan.configs.last().map_or(start, |s| s.id),
+            plan.configs.first().map_or(0, |s| s.id),
+            plan.configs.last().map_or(0, |s| s.id),
             plan.num_steps()
         );
         for s in &plan.configs {
-            outln!("{}", step_line(s));
+            outln!(
+                "{}  margin {}",
+                step_line(s),
+                super::plan::margin_text(s.margin)
+            );
         }
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn pose_argument_parses_and_refuses_garbage() {
-        let p: PoseArg = "2, 1.5,-3,0.25".parse().expect("valid");
-        assert_eq!(p.0.base_face, 2);
-        assert_eq!(p.0.y, -3.0);
-        assert!("1,2,3".parse::<PoseArg>().is_err());
-        assert!("x,1,2,3".parse::<PoseArg>().is_err());
-        assert!("1,nan,2,3".parse::<PoseArg>().is_err());
-        assert!("1,inf,2,3".parse::<PoseArg>().is_err());
-    }
 }

@@ -22,7 +22,7 @@ use planner_server::client::{ClientError, PlannerClient};
 use planner_server::server::plan_error_status;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
-use schemas::ipc::{goal_kind, kind, Goal, Pose, Status, WireRequest, PROTOCOL_VERSION};
+use schemas::ipc::{goal_kind, kind, Goal, Pose, Start, Status, WireRequest, PROTOCOL_VERSION};
 use schemas::ConfigRecord;
 
 use e2e_tests::serial;
@@ -503,10 +503,11 @@ fn garbage_requests_get_error_replies_and_the_server_keeps_serving() {
 
     let valid = WireRequest::encode(
         &schemas::ipc::Request::Plan {
-            start: 0,
+            start: Start::Config(0),
             goal: Goal::Config(1),
             max_steps: 10,
             offset: 0,
+            robust: false,
         },
         0,
     );
@@ -515,25 +516,26 @@ fn garbage_requests_get_error_replies_and_the_server_keeps_serving() {
     for round in 0..3000 {
         let mut w = valid;
         let r: u64 = rng.gen();
-        let f = rng.gen_range(0..14);
+        let f = rng.gen_range(0..15);
         match f {
             0 => w.version = r as u32,
             1 => w.kind = r as u32,
             2 => w.start = r as u32 | 0x8000_0000,
-            3 => w.goal_kind = 2 + (r as u32 % 1000),
+            3 => w.goal_kind = 3 + (r as u32 % 1000),
             4 => w.goal = n + (r as u32 % 1000),
             5 => w.max_steps = 0,
-            6 => w.base_face = 1 + r as u32 % 10,
+            6 => w.observed_base_face = 1 + r as u32 % 10,
             7 => w.echo_len = 1 + r as u32 % 1000,
-            8 => w.x = f64::from_bits(r | 1),
-            9 => w.y = f64::NAN,
-            10 => w.theta = f64::INFINITY,
+            8 => w.observed_x = f64::from_bits(r | 1),
+            9 => w.goal_y = f64::NAN,
+            10 => w.observed_dtheta = f64::INFINITY,
             11 => w.offset = 1 + r as u32 % 100_000,
-            12 => w.reserved = 1 + r as u32,
+            12 => w.flags = 2 + r as u32 % 1000,
+            13 => w.start_kind = 2 + r as u32 % 5,
             _ => {
-                let mut bytes = [0u8; 72];
+                let mut bytes = [0u8; std::mem::size_of::<WireRequest>()];
                 rng.fill(&mut bytes[..]);
-                w = bytemuck_cast(bytes);
+                w = bytemuck::cast(bytes);
             }
         }
         let reply = client
@@ -565,7 +567,7 @@ fn garbage_requests_get_error_replies_and_the_server_keeps_serving() {
     let mut w = valid;
     w.goal_kind = goal_kind::POSE;
     w.goal = 0;
-    w.base_face = 1000;
+    w.goal_base_face = 1000;
     assert_eq!(client.send_raw(w).expect("reply").status, Status::BadField);
 
     // Still serving, still right.
@@ -574,31 +576,6 @@ fn garbage_requests_get_error_replies_and_the_server_keeps_serving() {
         compare_plan(&mut client, &mut searcher, s, g, None);
     }
     assert!(server.wait_exit(Duration::ZERO).is_none(), "server died");
-}
-
-fn bytemuck_cast(bytes: [u8; 72]) -> WireRequest {
-    // WireRequest is plain data of exactly 72 bytes without padding (schemas tests it);
-    // this crate has no bytemuck, so the fields are filled word by word.
-    let words: Vec<u64> = bytes
-        .chunks(8)
-        .map(|c| u64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
-        .collect();
-    WireRequest {
-        version: words[0] as u32,
-        kind: (words[0] >> 32) as u32,
-        request_id: words[1],
-        start: words[2] as u32,
-        goal_kind: (words[2] >> 32) as u32,
-        goal: words[3] as u32,
-        max_steps: (words[3] >> 32) as u32,
-        base_face: words[4] as u32,
-        echo_len: (words[4] >> 32) as u32,
-        offset: words[5] as u32,
-        reserved: (words[5] >> 32) as u32,
-        x: f64::from_bits(words[6]),
-        y: f64::from_bits(words[7]),
-        theta: f64::from_bits(words[8]),
-    }
 }
 
 #[test]
@@ -651,10 +628,11 @@ fn plans_longer_than_one_reply_come_whole() {
     // Asking past the end of an answer is a field error.
     let mut w = WireRequest::encode(
         &schemas::ipc::Request::Plan {
-            start: 0,
+            start: Start::Config(0),
             goal: Goal::Config(10),
             max_steps: u32::MAX,
             offset: 11,
+            robust: false,
         },
         0,
     );

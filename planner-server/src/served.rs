@@ -1,0 +1,86 @@
+//! A graph as the server holds it: a validated private copy of the file, the index its
+//! questions need, and the identity of the file it came from.
+//!
+//! The server never maps the file it serves: a file truncated under a map turns the next
+//! read of a lost page into SIGBUS, and one overwritten in place changes answers behind
+//! the validation. It reads the file once into memory of its own
+//! ([`planner_core::graph_file::Graph::load`]) and answers from that copy only; it notices
+//! a change to the file by its [`FileStamp`] and reloads, which swaps in the new content
+//! only once it validates.
+
+use std::os::unix::fs::MetadataExt;
+use std::path::Path;
+
+use planner_core::capture::{CaptureError, CaptureIndex};
+use planner_core::graph_file::{Graph, GraphFileError, OpenOptions};
+
+/// What identifies the content of a file without reading it: a rename, a copy over it, a
+/// truncation or a write change at least one of these.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FileStamp {
+    dev: u64,
+    ino: u64,
+    len: u64,
+    mtime_ns: i128,
+    ctime_ns: i128,
+}
+
+impl FileStamp {
+    /// The stamp of the file at `path` now, if it can be read.
+    pub fn of(path: &Path) -> Option<FileStamp> {
+        let md = std::fs::metadata(path).ok()?;
+        Some(FileStamp {
+            dev: md.dev(),
+            ino: md.ino(),
+            len: md.len(),
+            mtime_ns: i128::from(md.mtime()) * 1_000_000_000 + i128::from(md.mtime_nsec()),
+            ctime_ns: i128::from(md.ctime()) * 1_000_000_000 + i128::from(md.ctime_nsec()),
+        })
+    }
+}
+
+/// Why a graph cannot be served.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    /// The file is missing, unreadable or invalid.
+    #[error(transparent)]
+    File(#[from] GraphFileError),
+    /// Its records do not make a capture index (a record the index cannot read).
+    #[error("{path}: cannot index its configurations")]
+    Index {
+        /// The file.
+        path: String,
+        /// The index's complaint.
+        #[source]
+        source: CaptureError,
+    },
+}
+
+/// A graph ready to answer from.
+pub struct Served {
+    /// The graph, a validated copy of the file in this process's memory.
+    pub graph: Graph,
+    /// Its capture index.
+    pub captures: CaptureIndex,
+    /// The file's stamp when it was read (`None` if it could not be taken).
+    pub stamp: Option<FileStamp>,
+}
+
+impl Served {
+    /// Reads, validates and indexes the graph file at `path`.
+    pub fn load(path: &Path) -> Result<Served, LoadError> {
+        // The stamp before the read: a change during the read then shows as a new stamp,
+        // and the next look reloads.
+        let stamp = FileStamp::of(path);
+        let graph = Graph::load(path, &OpenOptions::default())?;
+        let captures = CaptureIndex::new(&graph).map_err(|source| LoadError::Index {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Ok(Served {
+            graph,
+            captures,
+            stamp,
+        })
+    }
+}
