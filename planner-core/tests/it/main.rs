@@ -5,7 +5,9 @@
 //!   against a direct 3D check, the closed-form δ* against a numeric scan;
 //! * [`edges`]: dominance against brute force, every edge against the rule in 3D;
 //! * [`plans`]: plans against BFS, distance labels against BFS on the default graph;
-//! * [`capture`]: margins, captures and robust plans against independent references.
+//! * [`capture`]: margins, captures and robust plans against independent references;
+//! * [`query`]: the service's questions (plans from observed boxes, goal regions, robust
+//!   plans) against BFS over the capture sets.
 //!
 //! [`common`] holds the references and the default graph, built once for all of them.
 
@@ -14,3 +16,4 @@ mod common;
 mod edges;
 mod enumeration;
 mod plans;
+mod query;
