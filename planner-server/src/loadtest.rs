@@ -15,6 +15,14 @@
 //! run. A yield moves the switch between requests. Both phases use the same clients, so the
 //! echo baseline is measured the same way. Like any closed loop, the figures are the
 //! latency of the requests sent, not of a fixed arrival schedule.
+//!
+//! Paced runs ([`LoadtestConfig::interval`] > 0) measure the other end of the range: a
+//! client that asks now and then, as a cell controller does. Each client starts a request
+//! every `interval` (measured from the start of the previous one; a request that overruns
+//! its slot delays the next instead of causing a burst), and the clients' schedules are
+//! staggered by `interval / clients`, so that they do not all ask at the same instant. Such
+//! a server is idle between requests, so every request also measures how fast it wakes.
+//! The warm-up requests are sent back to back in both modes.
 
 use std::path::PathBuf;
 use std::sync::{Arc, Barrier};
@@ -76,8 +84,12 @@ pub struct LoadtestConfig {
     pub warmup: usize,
     /// Skip the echo baseline.
     pub skip_echo: bool,
-    /// Each client yields the processor after every reply (see the module documentation).
+    /// Each client yields the processor after every reply (see the module documentation);
+    /// a paced client pauses instead.
     pub yield_between: bool,
+    /// Time from the start of one measured request of a client to the start of its next
+    /// (zero: back to back). See the module documentation.
+    pub interval: Duration,
 }
 
 impl Default for LoadtestConfig {
@@ -94,6 +106,7 @@ impl Default for LoadtestConfig {
             warmup: 200,
             skip_echo: false,
             yield_between: true,
+            interval: Duration::ZERO,
         }
     }
 }
@@ -204,6 +217,9 @@ pub struct LoadtestReport {
     pub mean_steps: f64,
     /// Whether each client yielded after every reply ([`LoadtestConfig::yield_between`]).
     pub yield_between: bool,
+    /// Milliseconds from the start of one request of a client to the start of its next
+    /// ([`LoadtestConfig::interval`]); 0 for back to back.
+    pub interval_ms: f64,
     /// Hash of the graph.
     pub graph_hash: u64,
     /// The first few failures, for diagnosis.
@@ -374,6 +390,7 @@ fn run_client(
     pool: &[Case],
     cfg: &LoadtestConfig,
     phase: Phase,
+    index: usize,
     thread_seed: u64,
     barrier: &Barrier,
 ) -> ThreadResult {
@@ -429,9 +446,23 @@ fn run_client(
     }
     out.latencies_ns.reserve(cfg.queries);
     barrier.wait();
+    // Paced: this client's first request comes one interval after the start plus its share
+    // of the stagger, so that the server has gone idle after the warm-up.
+    let interval = cfg.interval;
+    let stagger = interval / cfg.clients.max(1) as u32;
+    let mut next = Instant::now() + interval + stagger * index as u32;
     for _ in 0..cfg.queries {
+        if !interval.is_zero() {
+            let now = Instant::now();
+            if next > now {
+                std::thread::sleep(next - now);
+            }
+            // Late (the previous request overran): start now, and space the next one a
+            // whole interval from this one rather than catching up in a burst.
+            next = next.max(now) + interval;
+        }
         one(&mut client, &mut out, true);
-        if cfg.yield_between {
+        if cfg.yield_between && interval.is_zero() {
             std::thread::yield_now();
         }
     }
@@ -464,7 +495,7 @@ fn run_phase(
         let seed = cfg.seed ^ (0x9e37_79b9_7f4a_7c15u64.wrapping_mul(i as u64 + 1));
         let h = std::thread::Builder::new()
             .name(format!("loadtest-{i}"))
-            .spawn(move || run_client(&service, &pool, &cfg_t, phase, seed, &barrier))
+            .spawn(move || run_client(&service, &pool, &cfg_t, phase, i, seed, &barrier))
             .map_err(|e| LoadtestError::Config(format!("cannot spawn client thread: {e}")))?;
         handles.push(h);
     }
@@ -612,6 +643,7 @@ pub fn run(cfg: &LoadtestConfig) -> Result<LoadtestReport, LoadtestError> {
         reachable_share: reachable.len() as f64 / pool.len() as f64,
         mean_steps,
         yield_between: cfg.yield_between,
+        interval_ms: cfg.interval.as_secs_f64() * 1000.0,
         graph_hash: info.graph_hash,
         first_failures: failures,
     })
@@ -624,7 +656,13 @@ impl LoadtestReport {
             "load test: {} clients x {} queries{}, {} pairs (pool {}, {:.0}% reachable, mean {:.1} steps), graph {:016x}\n",
             self.clients,
             self.queries,
-            if self.yield_between { "" } else { " (no yield between requests)" },
+            if self.interval_ms > 0.0 {
+                format!(" paced every {} ms", self.interval_ms)
+            } else if self.yield_between {
+                String::new()
+            } else {
+                " (no yield between requests)".to_string()
+            },
             self.pairs,
             self.pool_pairs,
             self.reachable_share * 100.0,

@@ -1,5 +1,5 @@
-//! `planner loadtest --clients N --queries M [--pairs reachable|uniform] [--service NAME]
-//! [--json]`: load a running server and compare with the raw IPC baseline.
+//! `planner loadtest --clients N --queries M [--pairs reachable|uniform] [--interval-ms N]
+//! [--service NAME] [--json]`: load a running server and compare with the raw IPC baseline.
 
 use cli_contract::exit::{Exit, Failure};
 use std::path::PathBuf;
@@ -57,6 +57,10 @@ pub struct LoadtestArgs {
     /// percentiles measure its time slices.
     #[arg(long)]
     pub no_yield: bool,
+    /// Pace each client: N ms from the start of one of its requests to the start of its
+    /// next (0: back to back). The echo baseline is paced the same way.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub interval_ms: u64,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
@@ -81,6 +85,7 @@ pub fn run(args: LoadtestArgs) -> anyhow::Result<()> {
         warmup: args.warmup,
         skip_echo: args.no_echo,
         yield_between: !args.no_yield,
+        interval: Duration::from_millis(args.interval_ms),
     };
     let report = loadtest::run(&cfg)?;
     if args.json {
