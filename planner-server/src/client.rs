@@ -3,6 +3,11 @@
 //! Every call has a timeout: a server that is gone, stuck or was never started turns into a
 //! [`ClientError`] naming the service, never into a hang. A client owns its own iceoryx2
 //! node, so one client per thread is the way to use it concurrently.
+//!
+//! A client follows the wake-up protocol of [`crate::wake`]: after each request it wakes the
+//! server if the server said it sleeps, and when it expects a long wait (the server was
+//! asleep, or the request is a Reload) it asks to be woken with the reply and blocks once
+//! it has polled for [`CLIENT_BLOCK_AFTER`].
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -10,12 +15,13 @@ use std::time::{Duration, Instant};
 use iceoryx2::node::Node;
 use iceoryx2::prelude::*;
 use schemas::ipc::{
-    decode_version, Field, Goal, PlanStep, Pose, ReplyHeader, Request, Status, WireRequest,
+    decode_version, kind, Field, Goal, PlanStep, Pose, ReplyHeader, Request, Status, WireRequest,
     MAX_REPLY_CONFIGS, PROTOCOL_VERSION,
 };
 use thiserror::Error;
 
 use crate::transport::{self, Backoff, BackoffPolicy, ClientPort, PlannerService};
+use crate::wake::{ClientWake, CLIENT_BLOCK_AFTER, IDLE_WAIT};
 
 /// Why a call failed.
 #[derive(Debug, Error)]
@@ -175,15 +181,44 @@ pub struct ServerInfo {
     pub graph_path: Option<PathBuf>,
 }
 
+/// When a client asks to be woken with its reply, and how it waits for it (see
+/// [`crate::wake`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WaitPolicy {
+    /// Ask for a notification with every reply, not only when a long wait is expected
+    /// (the server asleep, a Reload): for a client that would rather block than poll. Every
+    /// asking request costs the server a notification after the reply.
+    pub always_ask: bool,
+    /// Poll this long for a reply that was asked to come with a notification, then block.
+    pub block_after: Duration,
+    /// Block at most this long at a time before looking at the reply (and whether the server
+    /// is still there) again.
+    pub block_slice: Duration,
+}
+
+impl Default for WaitPolicy {
+    fn default() -> Self {
+        WaitPolicy {
+            always_ask: false,
+            block_after: CLIENT_BLOCK_AFTER,
+            block_slice: IDLE_WAIT,
+        }
+    }
+}
+
 /// A connection to the planner service.
 pub struct PlannerClient {
-    // Drop order: port, then service, then node.
+    // Drop order: ports, then service, then node.
     port: ClientPort,
+    wake: ClientWake,
     _service: PlannerService,
     _node: Node<ipc::Service>,
     service: String,
     timeout: Duration,
+    wait: WaitPolicy,
     next_id: u64,
+    /// Requests after which this client found the server asleep and notified it.
+    server_wakeups: u64,
 }
 
 impl std::fmt::Debug for PlannerClient {
@@ -191,6 +226,7 @@ impl std::fmt::Debug for PlannerClient {
         f.debug_struct("PlannerClient")
             .field("service", &self.service)
             .field("timeout", &self.timeout)
+            .field("wait", &self.wait)
             .finish_non_exhaustive()
     }
 }
@@ -237,12 +273,28 @@ impl PlannerClient {
             }
             backoff.idle();
         }
+        // A server creates its wake-up services before its port, so they are there now;
+        // the retries cover a server that is being replaced meanwhile.
+        let wake = loop {
+            match ClientWake::open(&node, service) {
+                Ok(w) => break w,
+                Err(e) => {
+                    if start.elapsed() >= timeout {
+                        return Err(setup(e.to_string()));
+                    }
+                    backoff.idle();
+                }
+            }
+        };
         Ok(PlannerClient {
             port,
+            wake,
             _service: svc,
             _node: node,
             service: service.to_string(),
             timeout,
+            wait: WaitPolicy::default(),
+            server_wakeups: 0,
             // Distinct per client, so that ids in logs are not all 1, 2, 3...
             next_id: (std::process::id() as u64) << 32,
         })
@@ -258,6 +310,16 @@ impl PlannerClient {
         self.timeout = timeout;
     }
 
+    /// How many of this client's requests found the server asleep (and woke it).
+    pub fn server_wakeups(&self) -> u64 {
+        self.server_wakeups
+    }
+
+    /// Changes how later calls wait for their replies.
+    pub fn set_wait_policy(&mut self, wait: WaitPolicy) {
+        self.wait = wait;
+    }
+
     /// Sends a request as-is (any bytes, any fields) and waits for its reply. The reply is
     /// checked for protocol conformance, but an error status is returned as a reply, not as
     /// an error: this is the level the load test and the robustness tests work at.
@@ -271,16 +333,29 @@ impl PlannerClient {
             service: self.service.clone(),
             reason,
         };
+        // Ask to be woken with the reply only when it will be long in coming; the server
+        // then pays a notification for it (see `crate::wake`).
+        let wake_me =
+            self.wait.always_ask || wire.kind == kind::RELOAD || self.wake.server_sleeping();
+        let header = self.wake.header(wake_me);
         let start = Instant::now();
-        let pending = self
+        let mut request = self
             .port
-            .send_copy(wire)
+            .loan_uninit()
+            .map_err(|e| ipc(format!("send failed: {e:?}")))?;
+        *request.user_header_mut() = header;
+        let pending = request
+            .write_payload(wire)
+            .send()
             .map_err(|e| ipc(format!("send failed: {e:?}")))?;
         if pending.number_of_server_connections() == 0 {
             return Err(ClientError::NoServer {
                 service: self.service.clone(),
                 waited: Duration::ZERO,
             });
+        }
+        if self.wake.sent() {
+            self.server_wakeups += 1;
         }
         let mut backoff = Backoff::new(BackoffPolicy::CLIENT);
         loop {
@@ -309,14 +384,21 @@ impl PlannerClient {
                     request_id,
                 });
             }
-            if start.elapsed() >= self.timeout {
+            let waited = start.elapsed();
+            if waited >= self.timeout {
                 return Err(ClientError::Timeout {
                     service: self.service.clone(),
                     timeout: self.timeout,
                     request_id,
                 });
             }
-            backoff.idle();
+            if wake_me && waited >= self.wait.block_after {
+                // In slices, to notice a server that died without replying.
+                self.wake
+                    .block((self.timeout - waited).min(self.wait.block_slice));
+            } else {
+                backoff.idle();
+            }
         }
     }
 

@@ -4,17 +4,21 @@
 //! The load test sends the echo service the same requests, from the same client code, and
 //! asks for as many steps as the planner's answer to the same pair has: the difference
 //! between the two latency distributions is what planning (and validating) costs on top
-//! of shared-memory transport.
+//! of shared-memory transport. It waits for requests as the planner does (polling, then
+//! blocking with the wake-up protocol of [`crate::wake`]), so that a paced load test
+//! compares like with like.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::sync::Arc;
 use std::thread::JoinHandle;
+use std::time::Duration;
 
 use schemas::ipc::{PlanStep, ReplyHeader, Status, MAX_REPLY_CONFIGS, PROTOCOL_VERSION};
 use thiserror::Error;
 
 use crate::transport::{self, Backoff, BackoffPolicy};
+use crate::wake::{self, ServerWake, IDLE_WAIT};
 
 /// Why the echo server could not start.
 #[derive(Debug, Error)]
@@ -42,6 +46,13 @@ pub struct EchoServer {
 impl EchoServer {
     /// Starts an echo server on `service` and returns once it accepts requests.
     pub fn spawn(service: &str) -> Result<EchoServer, EchoError> {
+        EchoServer::spawn_with(service, IDLE_WAIT)
+    }
+
+    /// [`EchoServer::spawn`] with the longest the idle server blocks at a time. Requests
+    /// (and [`EchoServer::stop`]) wake it whatever this is; a test sets it long so that a
+    /// lost wake-up shows as a request that times out.
+    pub fn spawn_with(service: &str, idle_wait: Duration) -> Result<EchoServer, EchoError> {
         let stop = Arc::new(AtomicBool::new(false));
         let (ready_tx, ready_rx) = mpsc::channel::<Result<(), String>>();
         let thread = {
@@ -49,7 +60,7 @@ impl EchoServer {
             let name = service.to_string();
             std::thread::Builder::new()
                 .name("echo-server".into())
-                .spawn(move || run_echo(&name, &stop, ready_tx))
+                .spawn(move || run_echo(&name, &stop, idle_wait, ready_tx))
                 .map_err(|e| EchoError::Setup {
                     service: service.to_string(),
                     reason: e.to_string(),
@@ -86,7 +97,15 @@ impl EchoServer {
     }
 
     fn shutdown(&mut self) -> u64 {
-        self.stop.store(true, Ordering::Relaxed);
+        self.stop.store(true, Ordering::SeqCst);
+        if self.thread.is_some() {
+            // Wakes the thread if it blocks (the flag is looked at after every wake-up). If
+            // the notification cannot be sent, the thread still notices within its idle
+            // wait.
+            if let Err(e) = wake::wake_server(&self.service) {
+                tracing::debug!(error = %e, "could not wake the echo server to stop it");
+            }
+        }
         self.thread.take().map_or(0, |t| t.join().unwrap_or(0))
     }
 }
@@ -97,17 +116,23 @@ impl Drop for EchoServer {
     }
 }
 
-fn run_echo(service: &str, stop: &AtomicBool, ready: mpsc::Sender<Result<(), String>>) -> u64 {
+fn run_echo(
+    service: &str,
+    stop: &AtomicBool,
+    idle_wait: Duration,
+    ready: mpsc::Sender<Result<(), String>>,
+) -> u64 {
     let setup = || -> Result<_, String> {
         let name = transport::service_name(service)?;
         let node = transport::create_node("planner-echo")?;
         node.try_cleanup_dead_nodes();
         let svc = transport::create_service(&node, &name)
             .map_err(|e| format!("cannot open or create the service: {e:?}"))?;
+        let wake = ServerWake::create(&node, service).map_err(|e| e.to_string())?;
         let port = transport::create_server_port(&svc)?;
-        Ok((port, svc, node))
+        Ok((port, wake, svc, node))
     };
-    let (port, _svc, _node) = match setup() {
+    let (port, wake, _svc, _node) = match setup() {
         Ok(v) => v,
         Err(reason) => {
             let _ = ready.send(Err(reason));
@@ -127,7 +152,12 @@ fn run_echo(service: &str, stop: &AtomicBool, ready: mpsc::Sender<Result<(), Str
             queue.push(active);
         }
         if queue.is_empty() {
-            backoff.idle();
+            // The planner's policy (see `server.rs`): poll for a millisecond, then block.
+            if backoff.idle_for() < BackoffPolicy::SERVER.yield_until {
+                backoff.idle();
+            } else {
+                wake.sleep(&port, idle_wait, || stop.load(Ordering::Relaxed));
+            }
             continue;
         }
         backoff.reset();
@@ -154,8 +184,13 @@ fn run_echo(service: &str, stop: &AtomicBool, ready: mpsc::Sender<Result<(), Str
                 *reply.user_header_mut() = header;
                 let _ = reply.write_from_slice(&steps[..n]).send();
             }
+            wake.replied(active.user_header());
             answered += 1;
         }
     }
+    wake.wake_all_clients();
+    // Ports before the service before the node.
+    drop(port);
+    drop(wake);
     answered
 }

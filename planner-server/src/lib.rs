@@ -9,9 +9,14 @@
 //! * [`loadtest`]: the load-test harness measuring the planner against the echo baseline.
 //! * [`transport`]: what the server, the echo service and the clients must agree on
 //!   (service limits, port types, the polling backoff).
+//! * [`wake`]: how an idle server (or a client waiting long) blocks, and how the other side
+//!   wakes it without a system call on the loaded path.
 
 pub mod client;
 pub mod echo;
 pub mod loadtest;
 pub mod server;
+#[cfg(test)]
+mod test_support;
 pub mod transport;
+pub mod wake;

@@ -708,3 +708,38 @@ mod tests {
         assert_eq!(summarize(&mut [], Duration::from_secs(1)).replies, 0);
     }
 }
+
+#[cfg(test)]
+mod paced_tests {
+    use super::*;
+    use crate::test_support::{unique_service, write_chain_graph, ServerThread};
+
+    #[test]
+    fn a_paced_load_test_reports_its_interval() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("chain.graph");
+        write_chain_graph(&path, 30);
+        let service = unique_service("paced");
+        let _server = ServerThread::start(&path, &service, crate::wake::IDLE_WAIT);
+        let cfg = LoadtestConfig {
+            service: service.clone(),
+            clients: 2,
+            queries: 12,
+            pool: 16,
+            warmup: 2,
+            interval: Duration::from_millis(3),
+            timeout: Duration::from_secs(20),
+            ..LoadtestConfig::default()
+        };
+        let t0 = Instant::now();
+        let report = run(&cfg).expect("load test");
+        assert_eq!(report.interval_ms, 3.0);
+        assert_eq!((report.errors, report.lost), (0, 0), "{report:?}");
+        assert_eq!(report.clients, 2);
+        assert_eq!(report.queries, 12);
+        assert!(report.echo_p50_us > 0.0, "the echo ran: {report:?}");
+        // Two phases of 12 paced requests: at least 2 x 11 intervals.
+        assert!(t0.elapsed() >= Duration::from_millis(2 * 11 * 3));
+        assert!(report.to_text().contains("paced every 3 ms"));
+    }
+}

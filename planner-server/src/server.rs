@@ -6,6 +6,12 @@
 //! takes microseconds (see `ecosystem-notes.md`), so a single thread keeps every answer
 //! exactly the library's and needs no locking around the graph swap on reload.
 //!
+//! Between requests the loop polls (spinning, then yielding); after a millisecond without
+//! one it blocks until a client notifies it, at most [`IDLE_WAIT`] at a time so that the
+//! shutdown and reload flags and dead-node cleanup are still looked at. The protocol that
+//! makes the notification cost nothing on the loaded path and lose no wake-up is in
+//! [`crate::wake`].
+//!
 //! Reload (a Reload request or SIGHUP) opens and validates the new file while the old one
 //! keeps serving; the swap happens between two requests, so no query is dropped or
 //! answered from a mix of graphs. A failed reload keeps the old graph.
@@ -28,10 +34,11 @@ use schemas::ipc::{
 };
 use thiserror::Error;
 
-use crate::transport::{self, Backoff, BackoffPolicy, ServerPort};
+use crate::transport::{self, Backoff, BackoffPolicy, ServerPort, WakeHeader};
+use crate::wake::{ServerWake, Slept, IDLE_WAIT};
 
 /// An accepted request awaiting its reply.
-type Active = ActiveRequest<ipc::Service, WireRequest, (), [PlanStep], ReplyHeader>;
+type Active = ActiveRequest<ipc::Service, WireRequest, WakeHeader, [PlanStep], ReplyHeader>;
 
 /// The version this server reports in every reply ([`encode_version`] of the crate
 /// version).
@@ -81,6 +88,9 @@ pub struct ServerConfig {
 }
 
 /// Flags set from outside the loop (signal handlers, tests).
+///
+/// An idle server blocks, waiting for a request, for at most [`IDLE_WAIT`] at a time
+/// before it looks at these flags: a flag set while it blocks takes effect within that.
 #[derive(Clone, Debug, Default)]
 pub struct ServerControl {
     /// Set to stop serving; the loop finishes the request in hand and returns.
@@ -106,6 +116,8 @@ pub struct ServerStats {
     pub failed_reloads: u64,
     /// Dead nodes cleaned up (at start and while idle).
     pub dead_nodes_cleaned: u64,
+    /// Times the idle server blocked waiting for a request (see [`crate::wake`]).
+    pub sleeps: u64,
 }
 
 /// Opens and validates a graph file, with the path in the error.
@@ -120,6 +132,7 @@ pub fn open_graph(path: &Path) -> Result<Graph, ServerError> {
 pub struct PlannerServer {
     // Drop order matters: the port before the service before the node.
     port: ServerPort,
+    wake: ServerWake,
     service: transport::PlannerService,
     node: Node<ipc::Service>,
     graph: Graph,
@@ -131,6 +144,8 @@ pub struct PlannerServer {
     loading: Option<Loading>,
     /// Graphs served so far minus one (see [`ReplyHeader::generation`]).
     generation: u64,
+    /// The longest the idle server blocks at a time.
+    idle_wait: Duration,
 }
 
 /// What ended one period of serving a graph.
@@ -208,9 +223,13 @@ impl PlannerServer {
         if service.dynamic_config().number_of_servers() > 0 {
             return Err(ServerError::AlreadyServing(config.service.clone()));
         }
+        // Before the port: a client that sees a server port must find these too.
+        let wake =
+            ServerWake::create(&node, &config.service).map_err(|e| ipc_err(e.to_string()))?;
         let port = transport::create_server_port(&service).map_err(ipc_err)?;
         Ok(PlannerServer {
             port,
+            wake,
             service,
             node,
             graph,
@@ -222,7 +241,15 @@ impl PlannerServer {
             queue: VecDeque::new(),
             loading: None,
             generation: 0,
+            idle_wait: IDLE_WAIT,
         })
+    }
+
+    /// Sets the longest the idle server blocks before it looks at its flags and for dead
+    /// clients ([`IDLE_WAIT`] unless set). Requests wake it whatever this is; a test sets
+    /// it long so that a lost wake-up shows as a request that times out.
+    pub fn set_idle_wait(&mut self, idle_wait: Duration) {
+        self.idle_wait = idle_wait;
     }
 
     /// The graph currently served.
@@ -240,10 +267,11 @@ impl PlannerServer {
                     self.generation,
                     &self.config.graph,
                     &self.node,
+                    &self.wake,
                     &mut self.stats,
                     &mut self.loading,
                 );
-                ctx.serve(&self.port, control, &mut self.queue)
+                ctx.serve(&self.port, control, &mut self.queue, self.idle_wait)
             };
             match outcome {
                 Outcome::Shutdown => break,
@@ -262,6 +290,7 @@ impl PlannerServer {
                         self.generation,
                         &self.config.graph,
                         &self.node,
+                        &self.wake,
                         &mut self.stats,
                         &mut self.loading,
                     );
@@ -275,9 +304,13 @@ impl PlannerServer {
             }
         }
         // Requests still queued at shutdown get no reply; their clients see the request
-        // closed (`ClientError::Dropped`) rather than waiting for the timeout.
+        // closed (`ClientError::Dropped`) rather than waiting for the timeout, and those
+        // blocked waiting are woken to see it.
         self.queue.clear();
+        self.loading = None;
+        self.wake.wake_all_clients();
         drop(self.port);
+        drop(self.wake);
         drop(self.service);
         drop(self.node);
         self.stats
@@ -292,6 +325,7 @@ struct Ctx<'g> {
     searcher: Searcher<'g>,
     path: &'g Path,
     node: &'g Node<ipc::Service>,
+    wake: &'g ServerWake,
     stats: &'g mut ServerStats,
     loading: &'g mut Option<Loading>,
     jaw_max: f64,
@@ -305,12 +339,19 @@ struct Ctx<'g> {
 /// How often the loop looks for dead clients (whose slots would otherwise stay taken).
 const CLEANUP_INTERVAL: Duration = Duration::from_secs(2);
 
+/// Idle time after which the server stops polling and blocks: the end of the yield stage
+/// of [`BackoffPolicy::SERVER`]. Back-to-back requests (microseconds apart, even with eight
+/// clients sharing two cores) never leave it idle that long, so the loaded path stays
+/// free of system calls; see [`crate::wake`].
+const BLOCK_AFTER: Duration = BackoffPolicy::SERVER.yield_until;
+
 impl<'g> Ctx<'g> {
     fn new(
         graph: &'g Graph,
         generation: u64,
         path: &'g Path,
         node: &'g Node<ipc::Service>,
+        wake: &'g ServerWake,
         stats: &'g mut ServerStats,
         loading: &'g mut Option<Loading>,
     ) -> Ctx<'g> {
@@ -321,6 +362,7 @@ impl<'g> Ctx<'g> {
             searcher: Searcher::new(graph),
             path,
             node,
+            wake,
             stats,
             loading,
             jaw_max: meta.gripper.jaw_max,
@@ -343,6 +385,7 @@ impl<'g> Ctx<'g> {
         port: &ServerPort,
         control: &ServerControl,
         queue: &mut VecDeque<Active>,
+        idle_wait: Duration,
     ) -> Outcome {
         let mut backoff = Backoff::new(BackoffPolicy::SERVER);
         let mut last_cleanup = Instant::now();
@@ -390,10 +433,23 @@ impl<'g> Ctx<'g> {
                 }
                 last_cleanup = Instant::now();
             }
-            if queue.is_empty() {
+            if !queue.is_empty() {
+                backoff.reset();
+            } else if self.loading.is_some() || backoff.idle_for() < BLOCK_AFTER {
+                // Polling: the next request is likely within microseconds (or the reload's
+                // result is awaited, which does not notify).
                 backoff.idle();
             } else {
-                backoff.reset();
+                // Idle: block until a client notifies. The flags are looked at once more
+                // after the server has said it sleeps, so one set just before is not left
+                // waiting for the timeout.
+                let slept = self.wake.sleep(port, idle_wait, || {
+                    control.shutdown.load(Ordering::Relaxed)
+                        || control.reload.load(Ordering::Relaxed)
+                });
+                if slept != Slept::WorkWaiting {
+                    self.stats.sleeps += 1;
+                }
             }
         }
     }
@@ -606,6 +662,15 @@ impl<'g> Ctx<'g> {
         if !active.is_connected() {
             return;
         }
+        // Wakes the client, if it asked, once the reply is out (or has failed: it then
+        // looks, finds none, and waits for its timeout as it would have anyway).
+        let wake_header = *active.user_header();
+        self.deliver(active, header, steps);
+        self.wake.replied(&wake_header);
+    }
+
+    /// Loans, fills and sends the reply (or, out of reply memory, an Internal one).
+    fn deliver(&mut self, active: Active, header: ReplyHeader, steps: &[PlanStep]) {
         let result = active.loan_slice_uninit(steps.len()).map(|mut reply| {
             *reply.user_header_mut() = header;
             reply.write_from_slice(steps).send()
@@ -647,4 +712,70 @@ pub fn plan_error_status(e: &PlanError, limit: u32) -> (Status, u32) {
 pub fn serve(config: ServerConfig, control: &ServerControl) -> Result<ServerStats, ServerError> {
     let server = PlannerServer::start(config)?;
     Ok(server.run(control))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::{
+        connect, unique_service, wait_until_asleep, write_chain_graph, ServerThread,
+    };
+
+    /// Longer than any test: a request whose wake-up was lost would wait this long, and
+    /// time out instead.
+    const FOREVER: Duration = Duration::from_secs(3600);
+
+    #[test]
+    fn an_idle_server_answers_a_sporadic_request() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("chain.graph");
+        write_chain_graph(&path, 20);
+        let service = unique_service("sporadic");
+        let mut server = ServerThread::start(&path, &service, FOREVER);
+        let mut client = connect(&service);
+        for round in 0..3 {
+            wait_until_asleep(&service);
+            let plan = client
+                .plan(2, Goal::Config(9), None)
+                .expect("the sleeping server woke and answered");
+            assert_eq!(plan.path(), (2..=9).collect::<Vec<u32>>(), "round {round}");
+        }
+        assert_eq!(client.server_wakeups(), 3);
+        let stats = server
+            .stop(true, Duration::from_secs(30))
+            .expect("the server stopped");
+        assert_eq!(stats.requests, 3);
+        assert!(stats.sleeps >= 3, "{stats:?}");
+    }
+
+    #[test]
+    fn shutdown_and_reload_reach_an_idle_server_without_a_request() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("chain.graph");
+        write_chain_graph(&path, 12);
+        let service = unique_service("idle-flags");
+        // The default idle wait: flags set while the server blocks are seen when it ends.
+        let mut server = ServerThread::start(&path, &service, IDLE_WAIT);
+        let mut client = connect(&service);
+        wait_until_asleep(&service);
+        server.control.reload.store(true, Ordering::SeqCst);
+        let start = Instant::now();
+        loop {
+            let info = client.call(&Request::Info).expect("info");
+            if info.header.generation == 1 {
+                break;
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "the reload flag was never seen"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        wait_until_asleep(&service);
+        // No notification: the server must notice the flag by itself.
+        let stats = server
+            .stop(false, Duration::from_secs(30))
+            .expect("an idle server noticed the shutdown flag");
+        assert_eq!(stats.reloads, 1);
+    }
 }

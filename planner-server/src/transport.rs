@@ -48,6 +48,8 @@ use iceoryx2::service::builder::request_response::{
 use iceoryx2::service::port_factory::request_response::PortFactory as RrPortFactory;
 use schemas::ipc::{PlanStep, ReplyHeader, WireRequest};
 
+pub use crate::wake::WakeHeader;
+
 /// The service the planner serves on unless told otherwise.
 pub const DEFAULT_SERVICE: &str = "planner/plan";
 
@@ -66,13 +68,14 @@ pub const MAX_RESPONSE_BUFFER: usize = 4;
 pub const PREALLOCATED_REPLIES: usize = 512;
 pub use schemas::ipc::MAX_REPLY_CONFIGS;
 
-/// The iceoryx2 service of the planner (and of the echo baseline): a [`WireRequest`] in,
-/// a [`ReplyHeader`] and a slice of [`PlanStep`]s out.
-pub type PlannerService = RrPortFactory<ipc::Service, WireRequest, (), [PlanStep], ReplyHeader>;
+/// The iceoryx2 service of the planner (and of the echo baseline): a [`WireRequest`] with a
+/// [`WakeHeader`] in, a [`ReplyHeader`] and a slice of [`PlanStep`]s out.
+pub type PlannerService =
+    RrPortFactory<ipc::Service, WireRequest, WakeHeader, [PlanStep], ReplyHeader>;
 /// A server port of [`PlannerService`].
-pub type ServerPort = Server<ipc::Service, WireRequest, (), [PlanStep], ReplyHeader>;
+pub type ServerPort = Server<ipc::Service, WireRequest, WakeHeader, [PlanStep], ReplyHeader>;
 /// A client port of [`PlannerService`].
-pub type ClientPort = Client<ipc::Service, WireRequest, (), [PlanStep], ReplyHeader>;
+pub type ClientPort = Client<ipc::Service, WireRequest, WakeHeader, [PlanStep], ReplyHeader>;
 
 /// Keeps iceoryx2 to errors (it warns, for one, on every start that it found no config
 /// file), unless `IOX2_LOG_LEVEL` says otherwise. The log level is process-wide, so the
@@ -107,6 +110,7 @@ pub fn create_service(
 ) -> Result<PlannerService, RequestResponseOpenOrCreateError> {
     node.service_builder(name)
         .request_response::<WireRequest, [PlanStep]>()
+        .request_user_header::<WakeHeader>()
         .response_user_header::<ReplyHeader>()
         .max_clients(MAX_CLIENTS)
         .max_nodes(MAX_NODES)
@@ -127,6 +131,7 @@ pub fn open_service(
 ) -> Result<PlannerService, RequestResponseOpenError> {
     node.service_builder(name)
         .request_response::<WireRequest, [PlanStep]>()
+        .request_user_header::<WakeHeader>()
         .response_user_header::<ReplyHeader>()
         .open()
 }

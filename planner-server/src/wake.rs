@@ -1,0 +1,679 @@
+//! Waking a blocked server (or client) when a request (or reply) arrives, without a system
+//! call on the loaded path.
+//!
+//! Request/response ports cannot be waited on: iceoryx2 only blocks on event listeners. So
+//! each planner service `S` comes with three small services, all created by the server
+//! (which fixes their limits) and opened by every client:
+//!
+//! | service          | pattern    | who holds what                                           |
+//! |------------------|------------|----------------------------------------------------------|
+//! | `S/wake/server`  | event      | the server's [`Listener`]; a [`Notifier`] per client     |
+//! | `S/wake/client`  | event      | a [`Listener`] per client; the server's [`Notifier`]     |
+//! | `S/wake/state`   | blackboard | key [`STATE_KEY`] (`u64`) holds [`SERVER_AWAKE`] or [`SERVER_SLEEPING`]; the server writes it, clients read it |
+//!
+//! and every request carries a [`WakeHeader`] (the request user header of `S`).
+//!
+//! # Waking the server
+//!
+//! The server polls while it is busy (see [`crate::transport::BackoffPolicy`]); once it has
+//! been idle for [`crate::transport::BackoffPolicy::SERVER`]`.yield_until` it blocks
+//! ([`ServerWake::sleep`]):
+//!
+//! 1. it writes [`SERVER_SLEEPING`] to the state entry,
+//! 2. issues a sequentially consistent fence,
+//! 3. looks at its request queue once more (`has_requests`), and only if it is empty
+//! 4. blocks on its listener (at most [`IDLE_WAIT`], so that shutdown, reload and
+//!    dead-node cleanup still run), and finally writes [`SERVER_AWAKE`].
+//!
+//! A client ([`ClientWake`]) sends its request, issues a sequentially consistent fence, then
+//! reads the state entry, and notifies `S/wake/server` only if it says [`SERVER_SLEEPING`].
+//!
+//! **No wake-up is lost.** Both sides store first (the server its flag, the client its
+//! request), fence, then load what the other stored. With sequentially consistent fences
+//! between the store and the load on each side, at least one side sees the other's store
+//! (the store-buffering case of the memory model: the fences are totally ordered, and the
+//! side whose fence comes second sees everything stored before the first). So either the
+//! client sees `SLEEPING` and notifies, or the server's last look finds the request and it
+//! does not block. A notification sent before the server actually blocks is not lost
+//! either: it stays pending in the listener (a datagram in its socket), so the wait returns
+//! at once. The remaining outcomes only cost a spurious wake-up: a client that sees
+//! `SLEEPING` a moment after the server woke notifies needlessly, and the server's next
+//! wait returns at once, finds nothing, and waits again.
+//!
+//! While the server is busy the flag says [`SERVER_AWAKE`], and a client's whole cost is
+//! the fence and one relaxed load (the entry's generation counter; the value itself is only
+//! read again when the counter moved): no system call, no write to a shared cache line.
+//!
+//! # Waking a client
+//!
+//! A client decides **before** sending whether it may block for the reply, and says so in
+//! the request: [`WakeHeader::flags`] = [`WAKE_ME`] and its listener's id. The server then
+//! notifies that listener after it has sent the reply to that request (and on shutdown,
+//! every listener). Since the request is what tells the server, there is no race at all:
+//! the server cannot send the reply before it has read the header. A client asks when
+//! it expects a long wait: the server was asleep when it looked (the reply then comes
+//! after the server's wake-up), or the request is a Reload (answered once the new graph
+//! is loaded). It still polls first (spin, then yield) and only blocks after
+//! [`CLIENT_BLOCK_AFTER`], so the common case never pays for its own wake-up; it blocks in
+//! slices of at most [`IDLE_WAIT`] and looks at the reply each time, so a stale
+//! notification left from an earlier request only costs one extra look. A client that did
+//! not ask never blocks: it polls with [`crate::transport::BackoffPolicy::CLIENT`], which
+//! is what a busy server calls for. So the loaded path costs the server nothing either.
+//!
+//! # Other clients (Python, C)
+//!
+//! They open the same services and follow the same steps; see the crate's report on the
+//! wake-up protocol. The minimum is: send the request with a zeroed [`WakeHeader`], read
+//! the state entry (a blackboard read is an atomic read-modify-write in iceoryx2, which
+//! orders the send before it), and notify `S/wake/server` if it is [`SERVER_SLEEPING`]. A
+//! client that cannot read the state may notify after every request instead: correct, and
+//! cheap while the server is busy (iceoryx2 sends no datagram while an earlier
+//! notification is still pending).
+
+use std::cell::Cell;
+use std::sync::atomic::{fence, Ordering};
+use std::time::{Duration, Instant};
+
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::reader::{BlackboardValue, EntryHandle, Reader};
+use iceoryx2::port::writer::{EntryHandleMut, Writer};
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::blackboard::{BlackboardCreateError, BlackboardOpenError};
+use iceoryx2::service::port_factory::blackboard::PortFactory as BlackboardFactory;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use thiserror::Error;
+
+use crate::transport::{ServerPort, MAX_CLIENTS, MAX_NODES, MAX_SERVERS};
+
+/// The blackboard key of the server's state.
+pub const STATE_KEY: u64 = 0;
+/// State value: the server polls and will see a request without being notified.
+pub const SERVER_AWAKE: u64 = 0;
+/// State value: the server blocks (or is about to): notify `S/wake/server` after sending.
+pub const SERVER_SLEEPING: u64 = 1;
+/// [`WakeHeader::flags`] bit: notify my listener after sending the reply to this request.
+pub const WAKE_ME: u32 = 1;
+
+/// The longest a server (or a client waiting for a reply) blocks before it looks around:
+/// bounds how late a shutdown, reload or dead-node cleanup is noticed while idle, and a
+/// waiting client's check that its server is still there. Ten wake-ups a second cost an
+/// idle server a few microseconds each.
+pub const IDLE_WAIT: Duration = Duration::from_millis(100);
+
+/// How long a client that asked to be woken polls for its reply before it blocks. Longer
+/// than a server's wake-up plus a query (tens of microseconds), so that blocking is left
+/// for replies that are late anyway and does not add a second wake-up to every reply.
+pub const CLIENT_BLOCK_AFTER: Duration = Duration::from_millis(1);
+
+/// The request user header: whether, and whom, to notify once the reply is sent.
+///
+/// Every bit pattern is valid: an unknown flag is ignored, and an id that matches no
+/// listener notifies nobody.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("planner-ipc/WakeHeader/v1")]
+pub struct WakeHeader {
+    /// [`WAKE_ME`] or zero.
+    pub flags: u32,
+    /// Zero; keeps the struct free of padding.
+    pub reserved: u32,
+    /// The high 64 bits of the id (`UniqueListenerId::value()`) of the client's listener on
+    /// `S/wake/client`.
+    pub listener_hi: u64,
+    /// The low 64 bits of that id.
+    pub listener_lo: u64,
+}
+
+impl WakeHeader {
+    /// The listener to notify, if the request asks for it.
+    pub fn wake_listener(&self) -> Option<u128> {
+        (self.flags & WAKE_ME != 0)
+            .then(|| (u128::from(self.listener_hi) << 64) | u128::from(self.listener_lo))
+    }
+}
+
+/// The names of the wake-up services of a planner service.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct WakeNames {
+    /// The event service clients notify to wake the server.
+    pub server: String,
+    /// The event service the server notifies to wake a client.
+    pub client: String,
+    /// The blackboard holding the server's state.
+    pub state: String,
+}
+
+impl WakeNames {
+    /// The names for planner service `service`.
+    pub fn of(service: &str) -> WakeNames {
+        WakeNames {
+            server: format!("{service}/wake/server"),
+            client: format!("{service}/wake/client"),
+            state: format!("{service}/wake/state"),
+        }
+    }
+}
+
+/// Why the wake-up services could not be set up.
+#[derive(Debug, Error)]
+#[error("wake-up service `{service}`: {reason}")]
+pub struct WakeError {
+    /// The service.
+    pub service: String,
+    /// iceoryx2's reason.
+    pub reason: String,
+}
+
+fn name(service: &str) -> Result<ServiceName, WakeError> {
+    ServiceName::new(service).map_err(|e| WakeError {
+        service: service.to_string(),
+        reason: format!("invalid service name: {e:?}"),
+    })
+}
+
+fn err(service: &str) -> impl Fn(String) -> WakeError + '_ {
+    move |reason| WakeError {
+        service: service.to_string(),
+        reason,
+    }
+}
+
+/// Opens an event service, creating it with these limits if need be (servers only).
+fn event_service(
+    node: &Node<ipc::Service>,
+    service: &str,
+    listeners: usize,
+    notifiers: usize,
+) -> Result<EventFactory<ipc::Service>, WakeError> {
+    node.service_builder(&name(service)?)
+        .event()
+        .max_listeners(listeners)
+        .max_notifiers(notifiers)
+        .max_nodes(MAX_NODES)
+        // Port comings and goings are not requests: they must not wake anybody.
+        .disable_notifier_created_event()
+        .disable_notifier_dropped_event()
+        .disable_notifier_dead_event()
+        .open_or_create()
+        .map_err(|e| err(service)(format!("cannot open or create: {e:?}")))
+}
+
+/// Opens an existing event service (clients: the server's limits hold).
+fn open_event_service(
+    node: &Node<ipc::Service>,
+    service: &str,
+) -> Result<EventFactory<ipc::Service>, WakeError> {
+    node.service_builder(&name(service)?)
+        .event()
+        .open()
+        .map_err(|e| err(service)(format!("cannot open: {e:?}")))
+}
+
+/// The server's side: the state it publishes, its listener, and the notifier for clients.
+pub struct ServerWake {
+    // Ports before their services.
+    state: EntryHandleMut<ipc::Service, u64, u64>,
+    _writer: Writer<ipc::Service, u64>,
+    listener: Listener<ipc::Service>,
+    clients: Notifier<ipc::Service>,
+    _state_service: BlackboardFactory<ipc::Service, u64>,
+    _server_event: EventFactory<ipc::Service>,
+    _client_event: EventFactory<ipc::Service>,
+    /// When a failing wait was last logged (at most once a second).
+    last_failure: Cell<Option<Instant>>,
+}
+
+impl std::fmt::Debug for ServerWake {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ServerWake").finish_non_exhaustive()
+    }
+}
+
+/// What ended a [`ServerWake::sleep`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Slept {
+    /// The last look found requests (or other work): the server did not block.
+    WorkWaiting,
+    /// A notification arrived (a request, or a stale notification: look and see).
+    Notified,
+    /// Nothing arrived within the timeout.
+    TimedOut,
+    /// The wait was interrupted (a signal) or failed; the server looks around.
+    Interrupted,
+}
+
+impl ServerWake {
+    /// Opens (creating where need be) the wake-up services of planner service `service`,
+    /// takes the state's writer and publishes [`SERVER_AWAKE`].
+    ///
+    /// Call it after making sure no other live server serves `service` (the state has one
+    /// writer), and before creating the server port, so that a client that sees the server
+    /// port finds these services too.
+    pub fn create(node: &Node<ipc::Service>, service: &str) -> Result<ServerWake, WakeError> {
+        let names = WakeNames::of(service);
+        let server_event = event_service(node, &names.server, MAX_SERVERS, MAX_CLIENTS)?;
+        let client_event = event_service(node, &names.client, MAX_CLIENTS, MAX_SERVERS)?;
+        let state_service = state_service(node, &names.state)?;
+        let e = err(&names.state);
+        let writer = state_service
+            .writer_builder()
+            .create()
+            .map_err(|x| e(format!("cannot create the writer: {x:?}")))?;
+        let state = writer
+            .entry::<u64>(&STATE_KEY)
+            .map_err(|x| e(format!("cannot open the state entry: {x:?}")))?;
+        // A server killed while asleep left SLEEPING behind.
+        state.update_with_copy(SERVER_AWAKE);
+        let listener = server_event
+            .listener_builder()
+            .create()
+            .map_err(|x| err(&names.server)(format!("cannot create the listener: {x:?}")))?;
+        let clients = client_event
+            .notifier_builder()
+            .create()
+            .map_err(|x| err(&names.client)(format!("cannot create the notifier: {x:?}")))?;
+        Ok(ServerWake {
+            state,
+            _writer: writer,
+            listener,
+            clients,
+            _state_service: state_service,
+            _server_event: server_event,
+            _client_event: client_event,
+            last_failure: Cell::new(None),
+        })
+    }
+
+    /// Blocks until a client notifies or `timeout` passes, unless the last look at `port`
+    /// finds a request or `work_waiting` says there is something else to do. See the
+    /// module documentation for why no request can arrive unnoticed meanwhile.
+    pub fn sleep(
+        &self,
+        port: &ServerPort,
+        timeout: Duration,
+        work_waiting: impl FnOnce() -> bool,
+    ) -> Slept {
+        self.state.update_with_copy(SERVER_SLEEPING);
+        // Orders the store above before the loads below; pairs with the fence a client
+        // issues between sending and reading the state.
+        fence(Ordering::SeqCst);
+        // An error from the port means a connection failed: let the loop receive and log.
+        let requests = port.has_requests().unwrap_or(true);
+        let slept = if requests || work_waiting() {
+            Slept::WorkWaiting
+        } else {
+            match self.listener.timed_wait(|_| {}, timeout) {
+                Ok(0) => Slept::TimedOut,
+                Ok(_) => Slept::Notified,
+                Err(ListenerWaitError::InterruptSignal) => Slept::Interrupted,
+                Err(e) => {
+                    if self
+                        .last_failure
+                        .get()
+                        .is_none_or(|t| t.elapsed() > Duration::from_secs(1))
+                    {
+                        tracing::warn!(error = ?e, "waiting for a request failed");
+                        self.last_failure.set(Some(Instant::now()));
+                    }
+                    // Not a busy loop if the listener keeps failing.
+                    std::thread::sleep(timeout.min(Duration::from_millis(1)));
+                    Slept::Interrupted
+                }
+            }
+        };
+        self.state.update_with_copy(SERVER_AWAKE);
+        slept
+    }
+
+    /// Call after sending the reply to a request with this header: notifies the client's
+    /// listener if the request asked for it.
+    pub fn replied(&self, header: &WakeHeader) {
+        let Some(id) = header.wake_listener() else {
+            return;
+        };
+        self.clients.for_each_listener(|monofier, details| {
+            if details.listener_id.value() == id {
+                // A client that is gone has nothing to wake; iceoryx2 drops the connection.
+                let _ = monofier.notify();
+                CallbackProgression::Stop
+            } else {
+                CallbackProgression::Continue
+            }
+        });
+    }
+
+    /// Wakes every client that may block (the server drops the requests it still holds).
+    pub fn wake_all_clients(&self) {
+        let _ = self.clients.notify();
+    }
+}
+
+/// Notifies the server of planner service `service` once, from a node of its own: wakes
+/// an idle server to look at a flag just set in its process (a stop, say) without waiting
+/// for its idle wait to end.
+pub fn wake_server(service: &str) -> Result<(), WakeError> {
+    let names = WakeNames::of(service);
+    let e = err(&names.server);
+    let node = crate::transport::create_node("planner-wake").map_err(&e)?;
+    let event = open_event_service(&node, &names.server)?;
+    let notifier = event
+        .notifier_builder()
+        .create()
+        .map_err(|x| e(format!("cannot create the notifier: {x:?}")))?;
+    notifier
+        .notify()
+        .map_err(|x| e(format!("cannot notify: {x:?}")))?;
+    Ok(())
+}
+
+/// Creates the state blackboard, or opens the one a previous server left to clients that
+/// still hold it.
+fn state_service(
+    node: &Node<ipc::Service>,
+    service: &str,
+) -> Result<BlackboardFactory<ipc::Service, u64>, WakeError> {
+    let service_name = name(service)?;
+    let e = err(service);
+    // Create and open race with a service being removed by its last user: a few rounds.
+    let mut last = String::new();
+    for _ in 0..20 {
+        match node
+            .service_builder(&service_name)
+            .blackboard_creator::<u64>()
+            .max_readers(MAX_CLIENTS)
+            .max_nodes(MAX_NODES)
+            .add::<u64>(STATE_KEY, SERVER_AWAKE)
+            .create()
+        {
+            Ok(s) => return Ok(s),
+            Err(BlackboardCreateError::AlreadyExists)
+            | Err(BlackboardCreateError::IsBeingCreatedByAnotherInstance) => {}
+            Err(x) => return Err(e(format!("cannot create: {x:?}"))),
+        }
+        match node
+            .service_builder(&service_name)
+            .blackboard_opener::<u64>()
+            .open()
+        {
+            Ok(s) => return Ok(s),
+            Err(x @ BlackboardOpenError::DoesNotExist)
+            | Err(x @ BlackboardOpenError::IsMarkedForDestruction)
+            | Err(x @ BlackboardOpenError::HangsInCreation) => last = format!("{x:?}"),
+            Err(x) => return Err(e(format!("cannot open: {x:?}"))),
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Err(e(format!("neither created nor opened: {last}")))
+}
+
+/// A client's side: the server's state, a notifier to wake the server, and a listener the
+/// server notifies when asked to.
+pub struct ClientWake {
+    // Ports before their services.
+    state: EntryHandle<ipc::Service, u64, u64>,
+    last: BlackboardValue<u64>,
+    _reader: Reader<ipc::Service, u64>,
+    server: Notifier<ipc::Service>,
+    listener: Listener<ipc::Service>,
+    listener_id: u128,
+    _state_service: BlackboardFactory<ipc::Service, u64>,
+    _server_event: EventFactory<ipc::Service>,
+    _client_event: EventFactory<ipc::Service>,
+}
+
+impl std::fmt::Debug for ClientWake {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ClientWake")
+            .field("listener_id", &self.listener_id)
+            .finish_non_exhaustive()
+    }
+}
+
+impl ClientWake {
+    /// Opens the wake-up services of planner service `service` (a server created them).
+    pub fn open(node: &Node<ipc::Service>, service: &str) -> Result<ClientWake, WakeError> {
+        let names = WakeNames::of(service);
+        let server_event = open_event_service(node, &names.server)?;
+        let client_event = open_event_service(node, &names.client)?;
+        let e = err(&names.state);
+        let state_service = node
+            .service_builder(&name(&names.state)?)
+            .blackboard_opener::<u64>()
+            .open()
+            .map_err(|x| e(format!("cannot open: {x:?}")))?;
+        let reader = state_service
+            .reader_builder()
+            .create()
+            .map_err(|x| e(format!("cannot create the reader: {x:?}")))?;
+        let state = reader
+            .entry::<u64>(&STATE_KEY)
+            .map_err(|x| e(format!("cannot open the state entry: {x:?}")))?;
+        let last = state.get();
+        let server = server_event
+            .notifier_builder()
+            .create()
+            .map_err(|x| err(&names.server)(format!("cannot create the notifier: {x:?}")))?;
+        let listener = client_event
+            .listener_builder()
+            .create()
+            .map_err(|x| err(&names.client)(format!("cannot create the listener: {x:?}")))?;
+        let listener_id = listener.id().value();
+        Ok(ClientWake {
+            state,
+            last,
+            _reader: reader,
+            server,
+            listener,
+            listener_id,
+            _state_service: state_service,
+            _server_event: server_event,
+            _client_event: client_event,
+        })
+    }
+
+    /// Whether the server said it sleeps, as of the latest value of the state. Costs a
+    /// relaxed load unless the state changed since it was last read.
+    pub fn server_sleeping(&mut self) -> bool {
+        if !self.state.is_up_to_date(&self.last) {
+            self.last = self.state.get();
+        }
+        *self.last == SERVER_SLEEPING
+    }
+
+    /// The header of a request: asks for a notification with the reply if `wake_me`.
+    pub fn header(&self, wake_me: bool) -> WakeHeader {
+        if !wake_me {
+            return WakeHeader::default();
+        }
+        WakeHeader {
+            flags: WAKE_ME,
+            reserved: 0,
+            listener_hi: (self.listener_id >> 64) as u64,
+            listener_lo: self.listener_id as u64,
+        }
+    }
+
+    /// Call right after sending a request: notifies the server if it sleeps. Returns
+    /// whether it did.
+    pub fn sent(&mut self) -> bool {
+        // Orders the request's store before the state's load; pairs with the server's
+        // fence between publishing SLEEPING and its last look at the queue.
+        fence(Ordering::SeqCst);
+        if !self.server_sleeping() {
+            return false;
+        }
+        // No listener (the server is gone) or a failure both surface as the reply timing
+        // out, with the reason the caller reports.
+        let _ = self.server.notify();
+        true
+    }
+
+    /// Blocks until the server notifies this client or `timeout` passes. The caller looks
+    /// for its reply afterwards, whatever woke it.
+    pub fn block(&self, timeout: Duration) {
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+            // Not a busy loop if the listener keeps failing; the reply's timeout still
+            // ends the wait.
+            Err(_) => std::thread::sleep(timeout.min(Duration::from_millis(1))),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::client::WaitPolicy;
+    use crate::echo::EchoServer;
+    use crate::test_support::{connect, unique_service, wait_until_asleep};
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+    use schemas::ipc::{Goal, Request, WireRequest};
+
+    /// Longer than any test: a request whose wake-up was lost would wait this long, and
+    /// time out instead.
+    const FOREVER: Duration = Duration::from_secs(3600);
+
+    fn echo_request(steps: u32) -> WireRequest {
+        let mut wire = WireRequest::encode(
+            &Request::Plan {
+                start: 0,
+                goal: Goal::Config(1),
+                max_steps: u32::MAX,
+                offset: 0,
+            },
+            0,
+        );
+        wire.echo_len = steps;
+        wire
+    }
+
+    #[test]
+    fn the_header_carries_the_listener_id_only_when_asking() {
+        let id = 0x0123_4567_89ab_cdef_fedc_ba98_7654_3210u128;
+        let header = WakeHeader {
+            flags: WAKE_ME,
+            reserved: 0,
+            listener_hi: (id >> 64) as u64,
+            listener_lo: id as u64,
+        };
+        assert_eq!(header.wake_listener(), Some(id));
+        assert_eq!(WakeHeader { flags: 0, ..header }.wake_listener(), None);
+        assert_eq!(WakeHeader::default().wake_listener(), None);
+        assert_eq!(std::mem::size_of::<WakeHeader>(), 24);
+    }
+
+    #[test]
+    fn wake_service_names_derive_from_the_service() {
+        let names = WakeNames::of("planner/plan");
+        assert_eq!(names.server, "planner/plan/wake/server");
+        assert_eq!(names.client, "planner/plan/wake/client");
+        assert_eq!(names.state, "planner/plan/wake/state");
+    }
+
+    #[test]
+    fn an_idle_server_is_woken_by_a_request() {
+        let service = unique_service("woken");
+        let echo = EchoServer::spawn_with(&service, FOREVER).expect("echo");
+        let mut client = connect(&service);
+        assert_eq!(
+            client.send_raw(echo_request(2)).expect("reply").steps.len(),
+            2
+        );
+        let before = client.server_wakeups();
+        wait_until_asleep(&service);
+        // The server blocks for an hour unless the client wakes it.
+        let reply = client.send_raw(echo_request(3)).expect("the server woke");
+        assert_eq!(reply.steps.len(), 3);
+        assert_eq!(client.server_wakeups(), before + 1);
+        // Stopping wakes it too.
+        assert_eq!(echo.stop(), 2);
+    }
+
+    #[test]
+    fn a_client_that_blocks_for_its_reply_is_woken() {
+        let service = unique_service("client-woken");
+        let echo = EchoServer::spawn_with(&service, FOREVER).expect("echo");
+        let mut client = connect(&service);
+        // Block at once, and for as long as the timeout: only the server's notification
+        // can end the wait before it.
+        client.set_wait_policy(WaitPolicy {
+            always_ask: true,
+            block_after: Duration::ZERO,
+            block_slice: FOREVER,
+        });
+        for steps in 1..50 {
+            let reply = client
+                .send_raw(echo_request(steps))
+                .expect("woken with the reply");
+            assert_eq!(reply.steps.len(), steps as usize);
+        }
+        assert_eq!(echo.stop(), 49);
+    }
+
+    /// Sends `requests` echo requests from a client of its own, each after a gap drawn
+    /// around the server's stage boundaries (spin and yield, the moment it blocks, asleep);
+    /// returns how many found the server asleep. The client blocks for its reply as long
+    /// as its timeout allows: when `always_ask`, for every reply, right away; otherwise
+    /// when the server was asleep, after polling a random while.
+    fn sporadic_client(service: &str, seed: u64, requests: u64, always_ask: bool) -> u64 {
+        let block = crate::transport::BackoffPolicy::SERVER
+            .yield_until
+            .as_micros() as u64;
+        let mut client = connect(service);
+        let mut rng = StdRng::seed_from_u64(seed);
+        for i in 0..requests {
+            let gap = match rng.gen_range(0..10) {
+                0..=2 => rng.gen_range(0..30),
+                3..=6 => rng.gen_range(block * 7 / 10..block * 13 / 10),
+                _ => rng.gen_range(block..3 * block),
+            };
+            client.set_wait_policy(WaitPolicy {
+                always_ask,
+                block_after: if always_ask {
+                    Duration::ZERO
+                } else {
+                    Duration::from_micros(rng.gen_range(0..100))
+                },
+                block_slice: FOREVER,
+            });
+            std::thread::sleep(Duration::from_micros(gap));
+            let steps = 1 + (i % 7) as u32;
+            match client.send_raw(echo_request(steps)) {
+                Ok(reply) => assert_eq!(reply.steps.len(), steps as usize),
+                Err(e) => panic!("client {seed}, request {i}: {e}"),
+            }
+        }
+        client.server_wakeups()
+    }
+
+    /// Many sporadic requests, from one client and then from several at once; the server's
+    /// idle wait is an hour and the clients block for as long as their timeout, so a single
+    /// lost wake-up (of the server or of a client) fails the test with a timeout.
+    #[test]
+    fn no_wake_up_is_lost_around_the_sleep_boundaries() {
+        let service = unique_service("stress");
+        let echo = EchoServer::spawn_with(&service, FOREVER).expect("echo");
+        // Alone, a client's gap is the server's idle time: many requests arrive just as
+        // the server goes to sleep.
+        let alone = 1500;
+        let wakeups = sporadic_client(&service, 1, alone, false);
+        assert!(
+            wakeups > alone / 4,
+            "{wakeups} wake-ups for {alone} requests"
+        );
+        // Together, one of them asking for every reply.
+        let threads: Vec<_> = (0..3u64)
+            .map(|t| {
+                let service = service.clone();
+                std::thread::spawn(move || sporadic_client(&service, 10 + t, 800, t == 0))
+            })
+            .collect();
+        for t in threads {
+            t.join().expect("client thread");
+        }
+        assert_eq!(echo.stop(), alone + 3 * 800);
+    }
+}
