@@ -333,12 +333,14 @@ impl PlannerClient {
             service: self.service.clone(),
             reason,
         };
-        // Ask to be woken with the reply only when it will be long in coming; the server
-        // then pays a notification for it (see `crate::wake`).
-        let wake_me =
-            self.wait.always_ask || wire.kind == kind::RELOAD || self.wake.server_sleeping();
-        let header = self.wake.header(wake_me);
         let start = Instant::now();
+        // A sleeping server is woken now, while the request is being written. Ask to be
+        // woken with the reply only when it will be long in coming (the server must wake
+        // first, or it is a reload); the server then pays a notification for it (see
+        // `crate::wake`).
+        let asleep = self.wake.sending();
+        let wake_me = self.wait.always_ask || wire.kind == kind::RELOAD || asleep;
+        let header = self.wake.header(wake_me);
         let mut request = self
             .port
             .loan_uninit()
@@ -354,7 +356,7 @@ impl PlannerClient {
                 waited: Duration::ZERO,
             });
         }
-        if self.wake.sent() {
+        if self.wake.sent() || asleep {
             self.server_wakeups += 1;
         }
         let mut backoff = Backoff::new(BackoffPolicy::CLIENT);

@@ -17,8 +17,8 @@ use std::time::Duration;
 use schemas::ipc::{PlanStep, ReplyHeader, Status, MAX_REPLY_CONFIGS, PROTOCOL_VERSION};
 use thiserror::Error;
 
-use crate::transport::{self, Backoff, BackoffPolicy};
-use crate::wake::{self, ServerWake, IDLE_WAIT};
+use crate::transport;
+use crate::wake::{self, ServerIdle, ServerWake, IDLE_WAIT};
 
 /// Why the echo server could not start.
 #[derive(Debug, Error)]
@@ -141,7 +141,7 @@ fn run_echo(
     };
     let _ = ready.send(Ok(()));
     let mut answered = 0u64;
-    let mut backoff = Backoff::new(BackoffPolicy::SERVER);
+    let mut idle = ServerIdle::new();
     // Reused so that the echo does no per-request allocation, like the planner.
     let mut steps: Vec<PlanStep> = Vec::new();
     // Same batching as the planner (see `server.rs`): take every waiting request, then
@@ -153,14 +153,12 @@ fn run_echo(
         }
         if queue.is_empty() {
             // The planner's policy (see `server.rs`): poll for a millisecond, then block.
-            if backoff.idle_for() < BackoffPolicy::SERVER.yield_until {
-                backoff.idle();
-            } else {
-                wake.sleep(&port, idle_wait, || stop.load(Ordering::Relaxed));
-            }
+            idle.idle(&wake, &port, idle_wait, true, || {
+                stop.load(Ordering::Relaxed)
+            });
             continue;
         }
-        backoff.reset();
+        idle.busy();
         for active in queue.drain(..) {
             let wire = *active.payload();
             // One reply's worth at most, like the planner.

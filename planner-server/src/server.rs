@@ -34,8 +34,8 @@ use schemas::ipc::{
 };
 use thiserror::Error;
 
-use crate::transport::{self, Backoff, BackoffPolicy, ServerPort, WakeHeader};
-use crate::wake::{ServerWake, Slept, IDLE_WAIT};
+use crate::transport::{self, ServerPort, WakeHeader};
+use crate::wake::{ServerIdle, ServerWake, Slept, IDLE_WAIT};
 
 /// An accepted request awaiting its reply.
 type Active = ActiveRequest<ipc::Service, WireRequest, WakeHeader, [PlanStep], ReplyHeader>;
@@ -339,12 +339,6 @@ struct Ctx<'g> {
 /// How often the loop looks for dead clients (whose slots would otherwise stay taken).
 const CLEANUP_INTERVAL: Duration = Duration::from_secs(2);
 
-/// Idle time after which the server stops polling and blocks: the end of the yield stage
-/// of [`BackoffPolicy::SERVER`]. Back-to-back requests (microseconds apart, even with eight
-/// clients sharing two cores) never leave it idle that long, so the loaded path stays
-/// free of system calls; see [`crate::wake`].
-const BLOCK_AFTER: Duration = BackoffPolicy::SERVER.yield_until;
-
 impl<'g> Ctx<'g> {
     fn new(
         graph: &'g Graph,
@@ -387,7 +381,7 @@ impl<'g> Ctx<'g> {
         queue: &mut VecDeque<Active>,
         idle_wait: Duration,
     ) -> Outcome {
-        let mut backoff = Backoff::new(BackoffPolicy::SERVER);
+        let mut idle = ServerIdle::new();
         let mut last_cleanup = Instant::now();
         let mut last_receive_error: Option<Instant> = None;
         loop {
@@ -424,8 +418,8 @@ impl<'g> Ctx<'g> {
             }
             // Dead-client cleanup touches the file system: while idle (not with requests
             // waiting), or when a connection fails (most likely to a client that died).
-            let idle = queue.is_empty() && backoff.idle_for() > Duration::from_millis(100);
-            if last_cleanup.elapsed() > CLEANUP_INTERVAL && (receive_failed || idle) {
+            let quiet = queue.is_empty() && idle.idle_for() > Duration::from_millis(100);
+            if last_cleanup.elapsed() > CLEANUP_INTERVAL && (receive_failed || quiet) {
                 let c = self.node.try_cleanup_dead_nodes();
                 self.stats.dead_nodes_cleaned += c.cleanups;
                 if c.cleanups > 0 {
@@ -434,22 +428,18 @@ impl<'g> Ctx<'g> {
                 last_cleanup = Instant::now();
             }
             if !queue.is_empty() {
-                backoff.reset();
-            } else if self.loading.is_some() || backoff.idle_for() < BLOCK_AFTER {
-                // Polling: the next request is likely within microseconds (or the reload's
-                // result is awaited, which does not notify).
-                backoff.idle();
-            } else {
-                // Idle: block until a client notifies. The flags are looked at once more
-                // after the server has said it sleeps, so one set just before is not left
-                // waiting for the timeout.
-                let slept = self.wake.sleep(port, idle_wait, || {
-                    control.shutdown.load(Ordering::Relaxed)
-                        || control.reload.load(Ordering::Relaxed)
-                });
-                if slept != Slept::WorkWaiting {
-                    self.stats.sleeps += 1;
-                }
+                idle.busy();
+                continue;
+            }
+            // Polling for a millisecond, then blocking until a client notifies. Not while a
+            // reload is loading: its result comes without a notification. The flags are
+            // looked at once more after the server has said it sleeps, so one set just
+            // before is not left waiting for the timeout.
+            let slept = idle.idle(self.wake, port, idle_wait, self.loading.is_none(), || {
+                control.shutdown.load(Ordering::Relaxed) || control.reload.load(Ordering::Relaxed)
+            });
+            if slept.is_some_and(|s| s != Slept::WorkWaiting) {
+                self.stats.sleeps += 1;
             }
         }
     }

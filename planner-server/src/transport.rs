@@ -1,5 +1,6 @@
 //! What the planner server, the echo service and their clients agree on: the iceoryx2
-//! service type, its limits, and how a port waits for the next message.
+//! service type, its limits, and how a port polls for the next message. How an idle port
+//! stops polling and blocks, and how the other side wakes it, is in [`crate::wake`].
 //!
 //! # Service limits
 //!
@@ -152,6 +153,12 @@ pub fn create_server_port(service: &PlannerService) -> Result<ServerPort, String
 /// How a polling loop waits when there is nothing to do: spin, then yield, then sleep with a
 /// doubling interval. See `ARCHITECTURE.md`, "Request scheduling in planner-server".
 ///
+/// The planner server and the echo use only the spin and yield stages of
+/// [`BackoffPolicy::SERVER`]: where it would start sleeping, they block until a client
+/// wakes them ([`crate::wake`]), and sleep only while a reload is being loaded (its result
+/// comes without a notification). Clients sleep while they wait for a server to appear,
+/// and for a reply they did not ask to be woken with (the server was busy when they sent).
+///
 /// The spins are short on purpose. On a loaded machine the scheduler at times puts a
 /// client and the server on the same core; then neither can make progress while the
 /// other spins, and every microsecond of spin is added to the round trip. With the server
@@ -172,7 +179,7 @@ pub struct BackoffPolicy {
 }
 
 impl BackoffPolicy {
-    /// The server's policy. It yields for a millisecond before sleeping, not longer: a
+    /// The server's policy. It yields for a millisecond before blocking, not longer: a
     /// server that yields in a loop is always runnable, and on a machine with more busy
     /// threads than cores it crowds the others (the load test's echo phase, which follows
     /// the plan phase, had 1-in-2 runs with such co-located stretches while the idle

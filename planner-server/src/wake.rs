@@ -17,7 +17,7 @@
 //!
 //! The server polls while it is busy (see [`crate::transport::BackoffPolicy`]); once it has
 //! been idle for [`crate::transport::BackoffPolicy::SERVER`]`.yield_until` it blocks
-//! ([`ServerWake::sleep`]):
+//! ([`ServerIdle`], [`ServerWake::sleep`]):
 //!
 //! 1. it writes [`SERVER_SLEEPING`] to the state entry,
 //! 2. issues a sequentially consistent fence,
@@ -27,6 +27,10 @@
 //!
 //! A client ([`ClientWake`]) sends its request, issues a sequentially consistent fence, then
 //! reads the state entry, and notifies `S/wake/server` only if it says [`SERVER_SLEEPING`].
+//! (It also reads the state just before sending, and if the server sleeps, notifies it at
+//! once, so that the server's wake-up overlaps the writing of the request; a server woken
+//! by a notification polls for [`NOTIFIED_GRACE`] before it may block again. That is an
+//! optimisation: the argument below rests on the read after sending alone.)
 //!
 //! **No wake-up is lost.** Both sides store first (the server its flag, the client its
 //! request), fence, then load what the other stored. With sequentially consistent fences
@@ -60,15 +64,41 @@
 //! not ask never blocks: it polls with [`crate::transport::BackoffPolicy::CLIENT`], which
 //! is what a busy server calls for. So the loaded path costs the server nothing either.
 //!
-//! # Other clients (Python, C)
+//! # Clients in other languages (Python, C)
 //!
-//! They open the same services and follow the same steps; see the crate's report on the
-//! wake-up protocol. The minimum is: send the request with a zeroed [`WakeHeader`], read
-//! the state entry (a blackboard read is an atomic read-modify-write in iceoryx2, which
-//! orders the send before it), and notify `S/wake/server` if it is [`SERVER_SLEEPING`]. A
-//! client that cannot read the state may notify after every request instead: correct, and
-//! cheap while the server is busy (iceoryx2 sends no datagram while an earlier
-//! notification is still pending).
+//! A client must do what [`ClientWake`] does; the iceoryx2 bindings have all it takes.
+//!
+//! Once, after the service `S` has a server:
+//!
+//! 1. Open `S` with request payload `WireRequest`, request header [`WakeHeader`] (type name
+//!    `planner-ipc/WakeHeader/v1`; 24 bytes: `u32 flags`, `u32 reserved`, `u64 listener_hi`,
+//!    `u64 listener_lo`), response payload `[PlanStep]` and response header `ReplyHeader`;
+//!    create a client port.
+//! 2. Open the event service `S/wake/server` and create a notifier.
+//! 3. Open the blackboard `S/wake/state` (key type `u64`), create a reader, and take the
+//!    entry of key [`STATE_KEY`] (0) with value type `u64`.
+//! 4. Only to be woken with replies: open the event service `S/wake/client`, create a
+//!    listener, and keep its id (`listener.id().value()`, 128 bits).
+//!
+//! For every request:
+//!
+//! 1. Fill the header: to be woken with the reply, `flags` = [`WAKE_ME`] (1) and the
+//!    listener's id, high 64 bits in `listener_hi`, low in `listener_lo`; otherwise zeros.
+//! 2. Send the request.
+//! 3. Read the state entry, and if it is [`SERVER_SLEEPING`] (1), notify `S/wake/server`
+//!    (any event id). The read must come after the send: in C, put
+//!    `atomic_thread_fence(memory_order_seq_cst)` between them; from Python, the read
+//!    itself is enough (iceoryx2 reads a blackboard entry with a compare-and-swap on it,
+//!    which orders the send before the read). A client that cannot read the state may
+//!    notify after every request instead: also correct, and cheap while the server is busy
+//!    (iceoryx2 sends no datagram while an earlier notification is still pending), but a
+//!    system call per request once it has gone to sleep.
+//! 4. Wait for the reply by polling `receive()` on the pending response. A client that set
+//!    [`WAKE_ME`] may block on its listener instead (`timed_wait`, in slices no longer
+//!    than it is willing to miss a dead server by), and must look at `receive()` after
+//!    every return, whatever woke it: a notification can be left over from an earlier
+//!    reply. A client that did not set [`WAKE_ME`] gets no notification and must not block
+//!    on its listener.
 
 use std::cell::Cell;
 use std::sync::atomic::{fence, Ordering};
@@ -85,7 +115,7 @@ use iceoryx2::service::port_factory::blackboard::PortFactory as BlackboardFactor
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use thiserror::Error;
 
-use crate::transport::{ServerPort, MAX_CLIENTS, MAX_NODES, MAX_SERVERS};
+use crate::transport::{Backoff, BackoffPolicy, ServerPort, MAX_CLIENTS, MAX_NODES, MAX_SERVERS};
 
 /// The blackboard key of the server's state.
 pub const STATE_KEY: u64 = 0;
@@ -350,6 +380,74 @@ impl ServerWake {
     }
 }
 
+/// How long a server woken by a notification polls before it may block again: a client
+/// wakes a sleeping server just before it sends (so that the wake-up overlaps the
+/// sending), and its request then arrives within microseconds. Short, because a stale
+/// notification (one sent while the server was already waking) also buys this much polling.
+pub const NOTIFIED_GRACE: Duration = Duration::from_micros(200);
+
+/// The idle side of a serving loop (the planner's and the echo's): poll (spin, then yield)
+/// for [`BackoffPolicy::SERVER`]`.yield_until` after the last request, then block on the
+/// listener until a client notifies ([`ServerWake::sleep`]).
+#[derive(Debug)]
+pub struct ServerIdle {
+    backoff: Backoff,
+    /// Poll at least until then (after a notification).
+    poll_until: Option<Instant>,
+}
+
+impl Default for ServerIdle {
+    fn default() -> Self {
+        ServerIdle::new()
+    }
+}
+
+impl ServerIdle {
+    /// Idle tracking that starts out busy.
+    pub fn new() -> ServerIdle {
+        ServerIdle {
+            backoff: Backoff::new(BackoffPolicy::SERVER),
+            poll_until: None,
+        }
+    }
+
+    /// A request arrived: the next idle period starts with polling again.
+    pub fn busy(&mut self) {
+        self.backoff.reset();
+        self.poll_until = None;
+    }
+
+    /// How long the loop has been idle (blocked time included).
+    pub fn idle_for(&self) -> Duration {
+        self.backoff.idle_for()
+    }
+
+    /// Nothing to do: polls once, or, idle long enough and `may_block`, blocks on `wake`
+    /// for at most `timeout` (see [`ServerWake::sleep`] for `work_waiting`). Returns how
+    /// a block ended, `None` if it polled.
+    pub fn idle(
+        &mut self,
+        wake: &ServerWake,
+        port: &ServerPort,
+        timeout: Duration,
+        may_block: bool,
+        work_waiting: impl FnOnce() -> bool,
+    ) -> Option<Slept> {
+        let polling = self.backoff.idle_for() < BackoffPolicy::SERVER.yield_until
+            || self.poll_until.is_some_and(|t| Instant::now() < t);
+        if polling || !may_block {
+            // Past the yield stage (only while `!may_block`) this sleeps a little.
+            self.backoff.idle();
+            return None;
+        }
+        let slept = wake.sleep(port, timeout, work_waiting);
+        if slept == Slept::Notified {
+            self.poll_until = Some(Instant::now() + NOTIFIED_GRACE);
+        }
+        Some(slept)
+    }
+}
+
 /// Notifies the server of planner service `service` once, from a node of its own: wakes
 /// an idle server to look at a flag just set in its process (a stop, say) without waiting
 /// for its idle wait to end.
@@ -493,6 +591,17 @@ impl ClientWake {
             listener_hi: (self.listener_id >> 64) as u64,
             listener_lo: self.listener_id as u64,
         }
+    }
+
+    /// Call just before sending a request: if the server sleeps, notifies it already, so
+    /// that its wake-up (tens of microseconds) overlaps the sending; returns whether it
+    /// did. An optimisation only: [`ClientWake::sent`] is what no wake-up can get past.
+    pub fn sending(&mut self) -> bool {
+        if !self.server_sleeping() {
+            return false;
+        }
+        let _ = self.server.notify();
+        true
     }
 
     /// Call right after sending a request: notifies the server if it sleeps. Returns

@@ -21,6 +21,10 @@ pub struct ServeArgs {
 }
 
 /// Runs `planner serve`: SIGINT/SIGTERM stop it cleanly, SIGHUP reloads the graph file.
+///
+/// The handlers only set flags. An idle server blocks waiting for requests, and looks at
+/// the flags whenever it wakes: at the latest after `planner_server::wake::IDLE_WAIT`
+/// (100 ms), so a signal to an idle server takes effect within that.
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     crate::init_tracing();
     planner_server::transport::quiet_ipc_logs();
@@ -57,6 +61,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         send_failures = stats.send_failures,
         reloads = stats.reloads,
         failed_reloads = stats.failed_reloads,
+        sleeps = stats.sleeps,
         "stopped"
     );
     Ok(())
