@@ -707,9 +707,7 @@ pub fn serve(config: ServerConfig, control: &ServerControl) -> Result<ServerStat
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_support::{
-        connect, unique_service, wait_until_asleep, write_chain_graph, ServerThread,
-    };
+    use crate::test_support::{connect, unique_service, write_chain_graph, Observer, ServerThread};
 
     /// Longer than any test: a request whose wake-up was lost would wait this long, and
     /// time out instead.
@@ -723,19 +721,51 @@ mod tests {
         let service = unique_service("sporadic");
         let mut server = ServerThread::start(&path, &service, FOREVER);
         let mut client = connect(&service);
+        let mut observer = Observer::new(&service);
+        client.info().expect("a first request");
+        let before = client.server_wakeups();
         for round in 0..3 {
-            wait_until_asleep(&service);
+            observer.wait_until_asleep();
             let plan = client
                 .plan(2, Goal::Config(9), None)
                 .expect("the sleeping server woke and answered");
             assert_eq!(plan.path(), (2..=9).collect::<Vec<u32>>(), "round {round}");
         }
-        assert_eq!(client.server_wakeups(), 3);
+        assert_eq!(client.server_wakeups(), before + 3);
         let stats = server
             .stop(true, Duration::from_secs(30))
             .expect("the server stopped");
-        assert_eq!(stats.requests, 3);
+        assert_eq!(stats.requests, 4);
         assert!(stats.sleeps >= 3, "{stats:?}");
+    }
+
+    #[test]
+    fn a_restarted_server_is_woken_by_the_clients_of_the_last_one() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("chain.graph");
+        write_chain_graph(&path, 10);
+        let service = unique_service("restart");
+        let mut first = ServerThread::start(&path, &service, FOREVER);
+        let mut client = connect(&service);
+        let mut observer = Observer::new(&service);
+        client.info().expect("the first server answers");
+        first
+            .stop(true, Duration::from_secs(30))
+            .expect("the first server stopped");
+        // The client keeps the wake-up services alive; the new server takes them over.
+        let mut second = ServerThread::start(&path, &service, FOREVER);
+        let start = Instant::now();
+        while client.info().is_err() {
+            assert!(start.elapsed() < Duration::from_secs(30), "no reconnection");
+        }
+        observer.wait_until_asleep();
+        let plan = client
+            .plan(1, Goal::Config(4), None)
+            .expect("the old client woke the new server");
+        assert_eq!(plan.path(), vec![1, 2, 3, 4]);
+        second
+            .stop(true, Duration::from_secs(30))
+            .expect("the second server stopped");
     }
 
     #[test]
@@ -747,7 +777,9 @@ mod tests {
         // The default idle wait: flags set while the server blocks are seen when it ends.
         let mut server = ServerThread::start(&path, &service, IDLE_WAIT);
         let mut client = connect(&service);
-        wait_until_asleep(&service);
+        let mut observer = Observer::new(&service);
+        client.info().expect("a first request");
+        observer.wait_until_asleep();
         server.control.reload.store(true, Ordering::SeqCst);
         let start = Instant::now();
         loop {
@@ -761,7 +793,8 @@ mod tests {
             );
             std::thread::sleep(Duration::from_millis(5));
         }
-        wait_until_asleep(&service);
+        client.info().expect("a request after the reload");
+        observer.wait_until_asleep();
         // No notification: the server must notice the flag by itself.
         let stats = server
             .stop(false, Duration::from_secs(30))

@@ -157,16 +157,32 @@ pub fn connect(service: &str) -> PlannerClient {
     PlannerClient::connect(service, Duration::from_secs(20)).expect("connect")
 }
 
-/// Waits until the server of `service` says it sleeps (blocks for requests).
-pub fn wait_until_asleep(service: &str) {
-    let node = crate::transport::create_node("planner-test-observer").expect("node");
-    let mut wake = ClientWake::open(&node, service).expect("open the wake-up services");
-    let start = Instant::now();
-    while !wake.server_sleeping() {
-        assert!(
-            start.elapsed() < Duration::from_secs(30),
-            "the idle server never went to sleep"
-        );
-        std::thread::sleep(Duration::from_millis(1));
+/// Watches the state a server publishes, as a client does.
+pub struct Observer {
+    wake: ClientWake,
+    _node: iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>,
+}
+
+impl Observer {
+    /// Subscribes to the state of the server of `service`. The server hands a new
+    /// subscriber the current state when it next looks for subscribers, which a sleeping
+    /// server does only when it wakes: create the observer before the request that
+    /// precedes the sleep to be watched.
+    pub fn new(service: &str) -> Observer {
+        let node = crate::transport::create_node("planner-test-observer").expect("node");
+        let wake = ClientWake::open(&node, service).expect("open the wake-up services");
+        Observer { wake, _node: node }
+    }
+
+    /// Waits until the server says it sleeps (blocks for requests).
+    pub fn wait_until_asleep(&mut self) {
+        let start = Instant::now();
+        while self.wake.server_state() != Some(wake::SERVER_SLEEPING) {
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "the idle server never said it sleeps"
+            );
+            std::thread::sleep(Duration::from_millis(1));
+        }
     }
 }

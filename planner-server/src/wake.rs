@@ -9,9 +9,14 @@
 //! |------------------|------------|----------------------------------------------------------|
 //! | `S/wake/server`  | event      | the server's [`Listener`]; a [`Notifier`] per client     |
 //! | `S/wake/client`  | event      | a [`Listener`] per client; the server's [`Notifier`]     |
-//! | `S/wake/state`   | blackboard | key [`STATE_KEY`] (`u64`) holds [`SERVER_AWAKE`] or [`SERVER_SLEEPING`]; the server writes it, clients read it |
+//! | `S/wake/state`   | publish-subscribe, `u64` | the server's [`Publisher`] of [`SERVER_AWAKE`] / [`SERVER_SLEEPING`] (history 1); a [`Subscriber`] per client |
 //!
 //! and every request carries a [`WakeHeader`] (the request user header of `S`).
+//!
+//! The state is published, not kept in a blackboard entry: iceoryx2 0.10 never frees a
+//! blackboard entry whose writer was killed (issue #2008, `HandleAlreadyExists`), and the
+//! clients keep the service alive, so a restarted server could never write it again. A
+//! killed publisher is simply cleaned up, and the new one reaches the old subscribers.
 //!
 //! # Waking the server
 //!
@@ -19,34 +24,41 @@
 //! been idle for [`crate::transport::BackoffPolicy::SERVER`]`.yield_until` it blocks
 //! ([`ServerIdle`], [`ServerWake::sleep`]):
 //!
-//! 1. it writes [`SERVER_SLEEPING`] to the state entry,
+//! 1. it publishes [`SERVER_SLEEPING`] (unless that is already its last word),
 //! 2. issues a sequentially consistent fence,
 //! 3. looks at its request queue once more (`has_requests`), and only if it is empty
-//! 4. blocks on its listener (at most [`IDLE_WAIT`], so that shutdown, reload and
-//!    dead-node cleanup still run), and finally writes [`SERVER_AWAKE`].
+//! 4. blocks on its listener, at most [`IDLE_WAIT`] (so that shutdown, reload and dead-node
+//!    cleanup still run), then issues another fence before it looks at the queue.
+//!
+//! It publishes [`SERVER_AWAKE`] once it next runs out of work, so that the reply to the
+//! request that woke it does not wait for the publishing.
 //!
 //! A client ([`ClientWake`]) sends its request, issues a sequentially consistent fence, then
-//! reads the state entry, and notifies `S/wake/server` only if it says [`SERVER_SLEEPING`].
-//! (It also reads the state just before sending, and if the server sleeps, notifies it at
-//! once, so that the server's wake-up overlaps the writing of the request; a server woken
-//! by a notification polls for [`NOTIFIED_GRACE`] before it may block again. That is an
-//! optimisation: the argument below rests on the read after sending alone.)
+//! takes whatever states have arrived, and notifies `S/wake/server` if the latest says
+//! [`SERVER_SLEEPING`], or if none has arrived yet (a subscriber gets the history once the
+//! server next looks for new subscribers: on its next publish, or within [`IDLE_WAIT`]).
+//! (It also looks just before sending, and if the server sleeps, notifies it at once, so
+//! that the server's wake-up overlaps the writing of the request; a server woken by a
+//! notification polls for [`NOTIFIED_GRACE`] before it may block again. That is an
+//! optimisation: the argument below rests on the look after sending alone.)
 //!
-//! **No wake-up is lost.** Both sides store first (the server its flag, the client its
-//! request), fence, then load what the other stored. With sequentially consistent fences
-//! between the store and the load on each side, at least one side sees the other's store
-//! (the store-buffering case of the memory model: the fences are totally ordered, and the
-//! side whose fence comes second sees everything stored before the first). So either the
-//! client sees `SLEEPING` and notifies, or the server's last look finds the request and it
-//! does not block. A notification sent before the server actually blocks is not lost
-//! either: it stays pending in the listener (a datagram in its socket), so the wait returns
-//! at once. The remaining outcomes only cost a spurious wake-up: a client that sees
-//! `SLEEPING` a moment after the server woke notifies needlessly, and the server's next
-//! wait returns at once, finds nothing, and waits again.
+//! **No wake-up is lost.** Both sides store first (the server its state, into every
+//! subscriber's queue; the client its request), fence, then load what the other stored.
+//! With sequentially consistent fences between the store and the load on each side, at
+//! least one side sees the other's store (the store-buffering case of the memory model:
+//! the fences are totally ordered, and the side whose fence comes second sees everything
+//! stored before the first). So either the client sees `SLEEPING` and notifies, or the
+//! server's last look finds the request and it does not block. A notification sent before
+//! the server actually blocks is not lost either: it stays pending in the listener (a
+//! datagram in its socket, or iceoryx2's "notified" mark), so the wait returns at once; and
+//! the fence after the wait orders the client's request (stored before the client's fence
+//! and its notification) before the server's next look. The remaining outcomes only cost a
+//! spurious wake-up: a client that sees `SLEEPING` after the server woke notifies
+//! needlessly, and the server's next wait returns at once, finds nothing, and waits again.
 //!
-//! While the server is busy the flag says [`SERVER_AWAKE`], and a client's whole cost is
-//! the fence and one relaxed load (the entry's generation counter; the value itself is only
-//! read again when the counter moved): no system call, no write to a shared cache line.
+//! While the server is busy its last word is [`SERVER_AWAKE`], and a client's whole cost is
+//! the fence and a look at an empty subscriber queue: no system call, no shared cache line
+//! written.
 //!
 //! # Waking a client
 //!
@@ -75,8 +87,8 @@
 //!    `u64 listener_lo`), response payload `[PlanStep]` and response header `ReplyHeader`;
 //!    create a client port.
 //! 2. Open the event service `S/wake/server` and create a notifier.
-//! 3. Open the blackboard `S/wake/state` (key type `u64`), create a reader, and take the
-//!    entry of key [`STATE_KEY`] (0) with value type `u64`.
+//! 3. Open the publish-subscribe service `S/wake/state` (payload `u64`) and create a
+//!    subscriber. Its state is "unknown", to be treated as sleeping.
 //! 4. Only to be woken with replies: open the event service `S/wake/client`, create a
 //!    listener, and keep its id (`listener.id().value()`, 128 bits).
 //!
@@ -85,14 +97,13 @@
 //! 1. Fill the header: to be woken with the reply, `flags` = [`WAKE_ME`] (1) and the
 //!    listener's id, high 64 bits in `listener_hi`, low in `listener_lo`; otherwise zeros.
 //! 2. Send the request.
-//! 3. Read the state entry, and if it is [`SERVER_SLEEPING`] (1), notify `S/wake/server`
-//!    (any event id). The read must come after the send: in C, put
-//!    `atomic_thread_fence(memory_order_seq_cst)` between them; from Python, the read
-//!    itself is enough (iceoryx2 reads a blackboard entry with a compare-and-swap on it,
-//!    which orders the send before the read). A client that cannot read the state may
-//!    notify after every request instead: also correct, and cheap while the server is busy
-//!    (iceoryx2 sends no datagram while an earlier notification is still pending), but a
-//!    system call per request once it has gone to sleep.
+//! 3. Take every sample the subscriber has (keep the last value), and if the state is
+//!    [`SERVER_SLEEPING`] (1) or still unknown, notify `S/wake/server` (any event id). The
+//!    look must come after the send: in C, put `atomic_thread_fence(memory_order_seq_cst)`
+//!    between them. Python has no fence; a Python client should instead notify after every
+//!    request. That is correct too, and cheap while the server is busy (iceoryx2 sends no
+//!    datagram while an earlier notification is still pending); once the server sleeps it
+//!    costs the datagram that wakes it.
 //! 4. Wait for the reply by polling `receive()` on the pending response. A client that set
 //!    [`WAKE_ME`] may block on its listener instead (`timed_wait`, in slices no longer
 //!    than it is willing to miss a dead server by), and must look at `receive()` after
@@ -107,18 +118,16 @@ use std::time::{Duration, Instant};
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::reader::{BlackboardValue, EntryHandle, Reader};
-use iceoryx2::port::writer::{EntryHandleMut, Writer};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
-use iceoryx2::service::builder::blackboard::{BlackboardCreateError, BlackboardOpenError};
-use iceoryx2::service::port_factory::blackboard::PortFactory as BlackboardFactory;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use thiserror::Error;
 
 use crate::transport::{Backoff, BackoffPolicy, ServerPort, MAX_CLIENTS, MAX_NODES, MAX_SERVERS};
 
-/// The blackboard key of the server's state.
-pub const STATE_KEY: u64 = 0;
 /// State value: the server polls and will see a request without being notified.
 pub const SERVER_AWAKE: u64 = 0;
 /// State value: the server blocks (or is about to): notify `S/wake/server` after sending.
@@ -136,6 +145,16 @@ pub const IDLE_WAIT: Duration = Duration::from_millis(100);
 /// than a server's wake-up plus a query (tens of microseconds), so that blocking is left
 /// for replies that are late anyway and does not add a second wake-up to every reply.
 pub const CLIENT_BLOCK_AFTER: Duration = Duration::from_millis(1);
+
+/// How long a server woken by a notification polls before it may block again: a client
+/// wakes a sleeping server just before it sends (so that the wake-up overlaps the
+/// sending), and its request then arrives within microseconds. Short, because a stale
+/// notification (one sent while the server was already waking) also buys this much polling.
+pub const NOTIFIED_GRACE: Duration = Duration::from_micros(200);
+
+/// States a subscriber of `S/wake/state` holds before it is read (the server publishes two
+/// per sleep; only the latest matters, the oldest is replaced).
+const STATE_BUFFER: usize = 2;
 
 /// The request user header: whether, and whom, to notify once the reply is sent.
 ///
@@ -171,7 +190,7 @@ pub struct WakeNames {
     pub server: String,
     /// The event service the server notifies to wake a client.
     pub client: String,
-    /// The blackboard holding the server's state.
+    /// The publish-subscribe service of the server's state.
     pub state: String,
 }
 
@@ -241,23 +260,45 @@ fn open_event_service(
         .map_err(|e| err(service)(format!("cannot open: {e:?}")))
 }
 
+/// Opens the state service, creating it with its limits if need be (servers only).
+fn state_service(
+    node: &Node<ipc::Service>,
+    service: &str,
+) -> Result<PubSubFactory<ipc::Service, u64, ()>, WakeError> {
+    node.service_builder(&name(service)?)
+        .publish_subscribe::<u64>()
+        .max_publishers(MAX_SERVERS)
+        .max_subscribers(MAX_CLIENTS)
+        .max_nodes(MAX_NODES)
+        // A new subscriber gets the current state.
+        .history_size(1)
+        .subscriber_max_buffer_size(STATE_BUFFER)
+        // A client that does not read (it sends nothing) must not hold the server up.
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| err(service)(format!("cannot open or create: {e:?}")))
+}
+
 /// The server's side: the state it publishes, its listener, and the notifier for clients.
 pub struct ServerWake {
     // Ports before their services.
-    state: EntryHandleMut<ipc::Service, u64, u64>,
-    _writer: Writer<ipc::Service, u64>,
+    state: Publisher<ipc::Service, u64, ()>,
     listener: Listener<ipc::Service>,
     clients: Notifier<ipc::Service>,
-    _state_service: BlackboardFactory<ipc::Service, u64>,
+    _state_service: PubSubFactory<ipc::Service, u64, ()>,
     _server_event: EventFactory<ipc::Service>,
     _client_event: EventFactory<ipc::Service>,
-    /// When a failing wait was last logged (at most once a second).
+    /// The state last published.
+    published: Cell<u64>,
+    /// When a failure was last logged (at most once a second).
     last_failure: Cell<Option<Instant>>,
 }
 
 impl std::fmt::Debug for ServerWake {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ServerWake").finish_non_exhaustive()
+        f.debug_struct("ServerWake")
+            .field("published", &self.published.get())
+            .finish_non_exhaustive()
     }
 }
 
@@ -276,26 +317,19 @@ pub enum Slept {
 
 impl ServerWake {
     /// Opens (creating where need be) the wake-up services of planner service `service`,
-    /// takes the state's writer and publishes [`SERVER_AWAKE`].
+    /// creates the server's ports and publishes [`SERVER_AWAKE`].
     ///
-    /// Call it after making sure no other live server serves `service` (the state has one
-    /// writer), and before creating the server port, so that a client that sees the server
+    /// Call it before creating the server port, so that a client that sees the server
     /// port finds these services too.
     pub fn create(node: &Node<ipc::Service>, service: &str) -> Result<ServerWake, WakeError> {
         let names = WakeNames::of(service);
         let server_event = event_service(node, &names.server, MAX_SERVERS, MAX_CLIENTS)?;
         let client_event = event_service(node, &names.client, MAX_CLIENTS, MAX_SERVERS)?;
         let state_service = state_service(node, &names.state)?;
-        let e = err(&names.state);
-        let writer = state_service
-            .writer_builder()
+        let state = state_service
+            .publisher_builder()
             .create()
-            .map_err(|x| e(format!("cannot create the writer: {x:?}")))?;
-        let state = writer
-            .entry::<u64>(&STATE_KEY)
-            .map_err(|x| e(format!("cannot open the state entry: {x:?}")))?;
-        // A server killed while asleep left SLEEPING behind.
-        state.update_with_copy(SERVER_AWAKE);
+            .map_err(|x| err(&names.state)(format!("cannot create the publisher: {x:?}")))?;
         let listener = server_event
             .listener_builder()
             .create()
@@ -304,16 +338,40 @@ impl ServerWake {
             .notifier_builder()
             .create()
             .map_err(|x| err(&names.client)(format!("cannot create the notifier: {x:?}")))?;
-        Ok(ServerWake {
+        let wake = ServerWake {
             state,
-            _writer: writer,
             listener,
             clients,
             _state_service: state_service,
             _server_event: server_event,
             _client_event: client_event,
+            published: Cell::new(SERVER_SLEEPING),
             last_failure: Cell::new(None),
-        })
+        };
+        // Clients left by a server killed while asleep believe it still sleeps: right
+        // (they notify) until they hear otherwise.
+        wake.publish(SERVER_AWAKE);
+        Ok(wake)
+    }
+
+    fn warn_at_most_every_second(&self, what: &str, error: &dyn std::fmt::Debug) {
+        if self
+            .last_failure
+            .get()
+            .is_none_or(|t| t.elapsed() > Duration::from_secs(1))
+        {
+            tracing::warn!(error = ?error, "{what}");
+            self.last_failure.set(Some(Instant::now()));
+        }
+    }
+
+    fn publish(&self, state: u64) {
+        match self.state.send_copy(state) {
+            Ok(_) => self.published.set(state),
+            // Clients then keep their last word; a stale SLEEPING only costs them needless
+            // notifications, and the sleep path retries (see `sleep`).
+            Err(e) => self.warn_at_most_every_second("publishing the server state failed", &e),
+        }
     }
 
     /// Blocks until a client notifies or `timeout` passes, unless the last look at `port`
@@ -325,36 +383,51 @@ impl ServerWake {
         timeout: Duration,
         work_waiting: impl FnOnce() -> bool,
     ) -> Slept {
-        self.state.update_with_copy(SERVER_SLEEPING);
-        // Orders the store above before the loads below; pairs with the fence a client
-        // issues between sending and reading the state.
+        if self.published.get() != SERVER_SLEEPING {
+            self.publish(SERVER_SLEEPING);
+        } else {
+            // Already said; hand the history to clients that subscribed since.
+            let _ = self.state.update_connections();
+        }
+        if self.published.get() != SERVER_SLEEPING {
+            // Could not say it: blocking now could leave a request waiting for the timeout.
+            std::thread::sleep(timeout.min(Duration::from_millis(1)));
+            return Slept::Interrupted;
+        }
+        // Orders the publishing above before the loads below; pairs with the fence a
+        // client issues between sending and reading the state.
         fence(Ordering::SeqCst);
         // An error from the port means a connection failed: let the loop receive and log.
         let requests = port.has_requests().unwrap_or(true);
-        let slept = if requests || work_waiting() {
-            Slept::WorkWaiting
-        } else {
-            match self.listener.timed_wait(|_| {}, timeout) {
-                Ok(0) => Slept::TimedOut,
-                Ok(_) => Slept::Notified,
-                Err(ListenerWaitError::InterruptSignal) => Slept::Interrupted,
-                Err(e) => {
-                    if self
-                        .last_failure
-                        .get()
-                        .is_none_or(|t| t.elapsed() > Duration::from_secs(1))
-                    {
-                        tracing::warn!(error = ?e, "waiting for a request failed");
-                        self.last_failure.set(Some(Instant::now()));
-                    }
-                    // Not a busy loop if the listener keeps failing.
-                    std::thread::sleep(timeout.min(Duration::from_millis(1)));
-                    Slept::Interrupted
-                }
+        if requests || work_waiting() {
+            return Slept::WorkWaiting;
+        }
+        let slept = match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(0) => Slept::TimedOut,
+            Ok(_) => Slept::Notified,
+            Err(ListenerWaitError::InterruptSignal) => Slept::Interrupted,
+            Err(e) => {
+                self.warn_at_most_every_second("waiting for a request failed", &e);
+                // Not a busy loop if the listener keeps failing.
+                std::thread::sleep(timeout.min(Duration::from_millis(1)));
+                Slept::Interrupted
             }
         };
-        self.state.update_with_copy(SERVER_AWAKE);
+        // Orders the client's request (stored before its notification, which this wait
+        // consumed) before the loop's next look at the queue.
+        fence(Ordering::SeqCst);
         slept
+    }
+
+    /// Call when out of work: says [`SERVER_AWAKE`] if the last word was SLEEPING (so
+    /// that clients stop notifying), else hands the history to new subscribers. Cheap
+    /// when there is nothing to do (one load).
+    pub fn awake(&self) {
+        if self.published.get() == SERVER_SLEEPING {
+            self.publish(SERVER_AWAKE);
+        } else {
+            let _ = self.state.update_connections();
+        }
     }
 
     /// Call after sending the reply to a request with this header: notifies the client's
@@ -379,12 +452,6 @@ impl ServerWake {
         let _ = self.clients.notify();
     }
 }
-
-/// How long a server woken by a notification polls before it may block again: a client
-/// wakes a sleeping server just before it sends (so that the wake-up overlaps the
-/// sending), and its request then arrives within microseconds. Short, because a stale
-/// notification (one sent while the server was already waking) also buys this much polling.
-pub const NOTIFIED_GRACE: Duration = Duration::from_micros(200);
 
 /// The idle side of a serving loop (the planner's and the echo's): poll (spin, then yield)
 /// for [`BackoffPolicy::SERVER`]`.yield_until` after the last request, then block on the
@@ -436,6 +503,7 @@ impl ServerIdle {
         let polling = self.backoff.idle_for() < BackoffPolicy::SERVER.yield_until
             || self.poll_until.is_some_and(|t| Instant::now() < t);
         if polling || !may_block {
+            wake.awake();
             // Past the yield stage (only while `!may_block`) this sleeps a little.
             self.backoff.idle();
             return None;
@@ -466,65 +534,26 @@ pub fn wake_server(service: &str) -> Result<(), WakeError> {
     Ok(())
 }
 
-/// Creates the state blackboard, or opens the one a previous server left to clients that
-/// still hold it.
-fn state_service(
-    node: &Node<ipc::Service>,
-    service: &str,
-) -> Result<BlackboardFactory<ipc::Service, u64>, WakeError> {
-    let service_name = name(service)?;
-    let e = err(service);
-    // Create and open race with a service being removed by its last user: a few rounds.
-    let mut last = String::new();
-    for _ in 0..20 {
-        match node
-            .service_builder(&service_name)
-            .blackboard_creator::<u64>()
-            .max_readers(MAX_CLIENTS)
-            .max_nodes(MAX_NODES)
-            .add::<u64>(STATE_KEY, SERVER_AWAKE)
-            .create()
-        {
-            Ok(s) => return Ok(s),
-            Err(BlackboardCreateError::AlreadyExists)
-            | Err(BlackboardCreateError::IsBeingCreatedByAnotherInstance) => {}
-            Err(x) => return Err(e(format!("cannot create: {x:?}"))),
-        }
-        match node
-            .service_builder(&service_name)
-            .blackboard_opener::<u64>()
-            .open()
-        {
-            Ok(s) => return Ok(s),
-            Err(x @ BlackboardOpenError::DoesNotExist)
-            | Err(x @ BlackboardOpenError::IsMarkedForDestruction)
-            | Err(x @ BlackboardOpenError::HangsInCreation) => last = format!("{x:?}"),
-            Err(x) => return Err(e(format!("cannot open: {x:?}"))),
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    Err(e(format!("neither created nor opened: {last}")))
-}
-
 /// A client's side: the server's state, a notifier to wake the server, and a listener the
 /// server notifies when asked to.
 pub struct ClientWake {
     // Ports before their services.
-    state: EntryHandle<ipc::Service, u64, u64>,
-    last: BlackboardValue<u64>,
-    _reader: Reader<ipc::Service, u64>,
+    state: Subscriber<ipc::Service, u64, ()>,
     server: Notifier<ipc::Service>,
     listener: Listener<ipc::Service>,
-    listener_id: u128,
-    _state_service: BlackboardFactory<ipc::Service, u64>,
+    _state_service: PubSubFactory<ipc::Service, u64, ()>,
     _server_event: EventFactory<ipc::Service>,
     _client_event: EventFactory<ipc::Service>,
+    listener_id: u128,
+    /// The server's latest state; `None` until one arrives.
+    last: Option<u64>,
 }
 
 impl std::fmt::Debug for ClientWake {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ClientWake")
             .field("listener_id", &self.listener_id)
+            .field("last", &self.last)
             .finish_non_exhaustive()
     }
 }
@@ -538,17 +567,14 @@ impl ClientWake {
         let e = err(&names.state);
         let state_service = node
             .service_builder(&name(&names.state)?)
-            .blackboard_opener::<u64>()
+            .publish_subscribe::<u64>()
             .open()
             .map_err(|x| e(format!("cannot open: {x:?}")))?;
-        let reader = state_service
-            .reader_builder()
+        let state = state_service
+            .subscriber_builder()
+            .buffer_size(STATE_BUFFER)
             .create()
-            .map_err(|x| e(format!("cannot create the reader: {x:?}")))?;
-        let state = reader
-            .entry::<u64>(&STATE_KEY)
-            .map_err(|x| e(format!("cannot open the state entry: {x:?}")))?;
-        let last = state.get();
+            .map_err(|x| e(format!("cannot create the subscriber: {x:?}")))?;
         let server = server_event
             .notifier_builder()
             .create()
@@ -560,24 +586,35 @@ impl ClientWake {
         let listener_id = listener.id().value();
         Ok(ClientWake {
             state,
-            last,
-            _reader: reader,
             server,
             listener,
-            listener_id,
             _state_service: state_service,
             _server_event: server_event,
             _client_event: client_event,
+            listener_id,
+            last: None,
         })
     }
 
-    /// Whether the server said it sleeps, as of the latest value of the state. Costs a
-    /// relaxed load unless the state changed since it was last read.
-    pub fn server_sleeping(&mut self) -> bool {
-        if !self.state.is_up_to_date(&self.last) {
-            self.last = self.state.get();
+    /// The server's latest state, `None` until one has arrived (or after a failure to
+    /// receive). Costs a look at an empty queue unless the state changed.
+    pub fn server_state(&mut self) -> Option<u64> {
+        loop {
+            match self.state.receive() {
+                Ok(Some(sample)) => self.last = Some(*sample.payload()),
+                Ok(None) => return self.last,
+                Err(_) => {
+                    self.last = None;
+                    return None;
+                }
+            }
         }
-        *self.last == SERVER_SLEEPING
+    }
+
+    /// Whether the server's latest state says it sleeps, or is unknown: either way the
+    /// server must be notified.
+    pub fn server_sleeping(&mut self) -> bool {
+        self.server_state() != Some(SERVER_AWAKE)
     }
 
     /// The header of a request: asks for a notification with the reply if `wake_me`.
@@ -636,7 +673,7 @@ mod tests {
     use super::*;
     use crate::client::WaitPolicy;
     use crate::echo::EchoServer;
-    use crate::test_support::{connect, unique_service, wait_until_asleep};
+    use crate::test_support::{connect, unique_service, Observer};
     use rand::rngs::StdRng;
     use rand::{Rng, SeedableRng};
     use schemas::ipc::{Goal, Request, WireRequest};
@@ -687,12 +724,13 @@ mod tests {
         let service = unique_service("woken");
         let echo = EchoServer::spawn_with(&service, FOREVER).expect("echo");
         let mut client = connect(&service);
+        let mut observer = Observer::new(&service);
         assert_eq!(
             client.send_raw(echo_request(2)).expect("reply").steps.len(),
             2
         );
         let before = client.server_wakeups();
-        wait_until_asleep(&service);
+        observer.wait_until_asleep();
         // The server blocks for an hour unless the client wakes it.
         let reply = client.send_raw(echo_request(3)).expect("the server woke");
         assert_eq!(reply.steps.len(), 3);
