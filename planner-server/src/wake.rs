@@ -5,11 +5,14 @@
 //! each planner service `S` comes with three small services, all created by the server
 //! (which fixes their limits) and opened by every client:
 //!
-//! | service          | pattern    | who holds what                                           |
-//! |------------------|------------|----------------------------------------------------------|
-//! | `S/wake/server`  | event      | the server's [`Listener`]; a [`Notifier`] per client     |
-//! | `S/wake/client`  | event      | a [`Listener`] per client; the server's [`Notifier`]     |
-//! | `S/wake/state`   | publish-subscribe, `u64` | the server's [`Publisher`] of [`SERVER_AWAKE`] / [`SERVER_SLEEPING`] (history 1); a [`Subscriber`] per client |
+//! | service          | pattern                  | ports                                                   | limits |
+//! |------------------|--------------------------|---------------------------------------------------------|--------|
+//! | `S/wake/server`  | event                    | the server's [`Listener`]; a [`Notifier`] per client    | 2 listeners, 64 notifiers |
+//! | `S/wake/client`  | event                    | a [`Listener`] per client; the server's [`Notifier`]    | 64 listeners, 2 notifiers |
+//! | `S/wake/state`   | publish-subscribe, `u64` | the server's [`Publisher`] of [`SERVER_AWAKE`] / [`SERVER_SLEEPING`]; a [`Subscriber`] per client | 2 publishers, 64 subscribers, history 1, buffer 2, safe overflow |
+//!
+//! (2 servers and 64 clients, 128 nodes, as for `S` itself: see [`crate::transport`]. The
+//! event services send no events for notifiers coming and going.)
 //!
 //! and every request carries a [`WakeHeader`] (the request user header of `S`).
 //!
