@@ -6,6 +6,12 @@
 //! takes microseconds (see `ecosystem-notes.md`), so a single thread keeps every answer
 //! exactly the library's and needs no locking around the graph swap on reload.
 //!
+//! Between requests the loop polls (spinning, then yielding); after a millisecond without
+//! one it blocks until a client notifies it, at most [`IDLE_WAIT`] at a time so that the
+//! shutdown and reload flags and dead-node cleanup are still looked at. The protocol that
+//! makes the notification cost nothing on the loaded path and lose no wake-up is in
+//! [`crate::wake`].
+//!
 //! Reload (a Reload request or SIGHUP) opens and validates the new file while the old one
 //! keeps serving; the swap happens between two requests, so no query is dropped or
 //! answered from a mix of graphs. A failed reload keeps the old graph.
@@ -30,10 +36,11 @@ use schemas::ipc::{
 use thiserror::Error;
 
 use crate::served::{FileStamp, LoadError, Served};
-use crate::transport::{self, Backoff, BackoffPolicy, ServerPort};
+use crate::transport::{self, ServerPort, WakeHeader};
+use crate::wake::{ServerIdle, ServerWake, Slept, IDLE_WAIT};
 
 /// An accepted request awaiting its reply.
-type Active = ActiveRequest<ipc::Service, WireRequest, (), [PlanStep], ReplyHeader>;
+type Active = ActiveRequest<ipc::Service, WireRequest, WakeHeader, [PlanStep], ReplyHeader>;
 
 /// The version this server reports in every reply ([`encode_version`] of the crate
 /// version).
@@ -83,6 +90,9 @@ pub struct ServerConfig {
 }
 
 /// Flags set from outside the loop (signal handlers, tests).
+///
+/// An idle server blocks, waiting for a request, for at most [`IDLE_WAIT`] at a time
+/// before it looks at these flags: a flag set while it blocks takes effect within that.
 #[derive(Clone, Debug, Default)]
 pub struct ServerControl {
     /// Set to stop serving; the loop finishes the request in hand and returns.
@@ -108,6 +118,8 @@ pub struct ServerStats {
     pub failed_reloads: u64,
     /// Dead nodes cleaned up (at start and while idle).
     pub dead_nodes_cleaned: u64,
+    /// Times the idle server blocked waiting for a request (see [`crate::wake`]).
+    pub sleeps: u64,
 }
 
 /// Reads, validates and indexes a graph file for serving, with the path in the error.
@@ -122,6 +134,7 @@ pub fn load_graph(path: &Path) -> Result<Served, ServerError> {
 pub struct PlannerServer {
     // Drop order matters: the port before the service before the node.
     port: ServerPort,
+    wake: ServerWake,
     service: transport::PlannerService,
     node: Node<ipc::Service>,
     served: Served,
@@ -135,6 +148,8 @@ pub struct PlannerServer {
     changed: Option<FileStamp>,
     /// Graphs served so far minus one (see [`ReplyHeader::generation`]).
     generation: u64,
+    /// The longest the idle server blocks at a time.
+    idle_wait: Duration,
 }
 
 /// What ended one period of serving a graph.
@@ -212,9 +227,13 @@ impl PlannerServer {
         if service.dynamic_config().number_of_servers() > 0 {
             return Err(ServerError::AlreadyServing(config.service.clone()));
         }
+        // Before the port: a client that sees a server port must find these too.
+        let wake =
+            ServerWake::create(&node, &config.service).map_err(|e| ipc_err(e.to_string()))?;
         let port = transport::create_server_port(&service).map_err(ipc_err)?;
         Ok(PlannerServer {
             port,
+            wake,
             service,
             node,
             served,
@@ -227,7 +246,15 @@ impl PlannerServer {
             loading: None,
             changed: None,
             generation: 0,
+            idle_wait: IDLE_WAIT,
         })
+    }
+
+    /// Sets the longest the idle server blocks before it looks at its flags and for dead
+    /// clients ([`IDLE_WAIT`] unless set). Requests wake it whatever this is; a test sets
+    /// it long so that a lost wake-up shows as a request that times out.
+    pub fn set_idle_wait(&mut self, idle_wait: Duration) {
+        self.idle_wait = idle_wait;
     }
 
     /// The graph currently served.
@@ -245,11 +272,12 @@ impl PlannerServer {
                     self.generation,
                     &self.config.graph,
                     &self.node,
+                    &self.wake,
                     &mut self.stats,
                     &mut self.loading,
                     &mut self.changed,
                 );
-                ctx.serve(&self.port, control, &mut self.queue)
+                ctx.serve(&self.port, control, &mut self.queue, self.idle_wait)
             };
             match outcome {
                 Outcome::Shutdown => break,
@@ -269,6 +297,7 @@ impl PlannerServer {
                         self.generation,
                         &self.config.graph,
                         &self.node,
+                        &self.wake,
                         &mut self.stats,
                         &mut self.loading,
                         &mut self.changed,
@@ -283,9 +312,13 @@ impl PlannerServer {
             }
         }
         // Requests still queued at shutdown get no reply; their clients see the request
-        // closed (`ClientError::Dropped`) rather than waiting for the timeout.
+        // closed (`ClientError::Dropped`) rather than waiting for the timeout, and those
+        // blocked waiting are woken to see it.
         self.queue.clear();
+        self.loading = None;
+        self.wake.wake_all_clients();
         drop(self.port);
+        drop(self.wake);
         drop(self.service);
         drop(self.node);
         self.stats
@@ -301,6 +334,7 @@ struct Ctx<'g> {
     planner: Planner<'g>,
     path: &'g Path,
     node: &'g Node<ipc::Service>,
+    wake: &'g ServerWake,
     stats: &'g mut ServerStats,
     loading: &'g mut Option<Loading>,
     changed: &'g mut Option<FileStamp>,
@@ -321,6 +355,7 @@ impl<'g> Ctx<'g> {
         generation: u64,
         path: &'g Path,
         node: &'g Node<ipc::Service>,
+        wake: &'g ServerWake,
         stats: &'g mut ServerStats,
         loading: &'g mut Option<Loading>,
         changed: &'g mut Option<FileStamp>,
@@ -334,6 +369,7 @@ impl<'g> Ctx<'g> {
             planner: Planner::new(graph, &served.captures),
             path,
             node,
+            wake,
             stats,
             loading,
             changed,
@@ -355,8 +391,9 @@ impl<'g> Ctx<'g> {
         port: &ServerPort,
         control: &ServerControl,
         queue: &mut VecDeque<Active>,
+        idle_wait: Duration,
     ) -> Outcome {
-        let mut backoff = Backoff::new(BackoffPolicy::SERVER);
+        let mut idle = ServerIdle::new();
         let mut last_cleanup = Instant::now();
         let mut last_look = Instant::now();
         let mut last_receive_error: Option<Instant> = None;
@@ -394,8 +431,8 @@ impl<'g> Ctx<'g> {
             }
             // Dead-client cleanup touches the file system: while idle (not with requests
             // waiting), or when a connection fails (most likely to a client that died).
-            let idle = queue.is_empty() && backoff.idle_for() > Duration::from_millis(100);
-            if last_cleanup.elapsed() > CLEANUP_INTERVAL && (receive_failed || idle) {
+            let quiet = queue.is_empty() && idle.idle_for() > Duration::from_millis(100);
+            if last_cleanup.elapsed() > CLEANUP_INTERVAL && (receive_failed || quiet) {
                 let c = self.node.try_cleanup_dead_nodes();
                 self.stats.dead_nodes_cleaned += c.cleanups;
                 if c.cleanups > 0 {
@@ -403,14 +440,25 @@ impl<'g> Ctx<'g> {
                 }
                 last_cleanup = Instant::now();
             }
+            // The idle server wakes at least every `idle_wait` (100 ms unless set), so
+            // the file is looked at about once a second whether or not requests come.
             if last_look.elapsed() > LOOK_INTERVAL {
                 last_look = Instant::now();
                 self.look_at_the_file();
             }
-            if queue.is_empty() {
-                backoff.idle();
-            } else {
-                backoff.reset();
+            if !queue.is_empty() {
+                idle.busy();
+                continue;
+            }
+            // Polling for a millisecond, then blocking until a client notifies. Not while a
+            // reload is loading: its result comes without a notification. The flags are
+            // looked at once more after the server has said it sleeps, so one set just
+            // before is not left waiting for the timeout.
+            let slept = idle.idle(self.wake, port, idle_wait, self.loading.is_none(), || {
+                control.shutdown.load(Ordering::Relaxed) || control.reload.load(Ordering::Relaxed)
+            });
+            if slept.is_some_and(|s| s != Slept::WorkWaiting) {
+                self.stats.sleeps += 1;
             }
         }
     }
@@ -689,6 +737,15 @@ impl<'g> Ctx<'g> {
         if !active.is_connected() {
             return;
         }
+        // Wakes the client, if it asked, once the reply is out (or has failed: it then
+        // looks, finds none, and waits for its timeout as it would have anyway).
+        let wake_header = *active.user_header();
+        self.deliver(active, header, steps);
+        self.wake.replied(&wake_header);
+    }
+
+    /// Loans, fills and sends the reply (or, out of reply memory, an Internal one).
+    fn deliver(&mut self, active: Active, header: ReplyHeader, steps: &[PlanStep]) {
         let result = active.loan_slice_uninit(steps.len()).map(|mut reply| {
             *reply.user_header_mut() = header;
             reply.write_from_slice(steps).send()
@@ -795,4 +852,103 @@ pub fn plan_error_status(e: &PlanError, limit: u32) -> (Status, u32) {
 pub fn serve(config: ServerConfig, control: &ServerControl) -> Result<ServerStats, ServerError> {
     let server = PlannerServer::start(config)?;
     Ok(server.run(control))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::{connect, unique_service, write_chain_graph, Observer, ServerThread};
+
+    /// Longer than any test: a request whose wake-up was lost would wait this long, and
+    /// time out instead.
+    const FOREVER: Duration = Duration::from_secs(3600);
+
+    #[test]
+    fn an_idle_server_answers_a_sporadic_request() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("chain.graph");
+        write_chain_graph(&path, 20);
+        let service = unique_service("sporadic");
+        let mut server = ServerThread::start(&path, &service, FOREVER);
+        let mut client = connect(&service);
+        let mut observer = Observer::new(&service);
+        client.info().expect("a first request");
+        let before = client.server_wakeups();
+        for round in 0..3 {
+            observer.wait_until_asleep();
+            let plan = client
+                .plan(2, Goal::Config(9), None)
+                .expect("the sleeping server woke and answered");
+            assert_eq!(plan.path(), (2..=9).collect::<Vec<u32>>(), "round {round}");
+        }
+        assert_eq!(client.server_wakeups(), before + 3);
+        let stats = server
+            .stop(true, Duration::from_secs(30))
+            .expect("the server stopped");
+        assert_eq!(stats.requests, 4);
+        assert!(stats.sleeps >= 3, "{stats:?}");
+    }
+
+    #[test]
+    fn a_restarted_server_is_woken_by_the_clients_of_the_last_one() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("chain.graph");
+        write_chain_graph(&path, 10);
+        let service = unique_service("restart");
+        let mut first = ServerThread::start(&path, &service, FOREVER);
+        let mut client = connect(&service);
+        let mut observer = Observer::new(&service);
+        client.info().expect("the first server answers");
+        first
+            .stop(true, Duration::from_secs(30))
+            .expect("the first server stopped");
+        // The client keeps the wake-up services alive; the new server takes them over.
+        let mut second = ServerThread::start(&path, &service, FOREVER);
+        let start = Instant::now();
+        while client.info().is_err() {
+            assert!(start.elapsed() < Duration::from_secs(30), "no reconnection");
+        }
+        observer.wait_until_asleep();
+        let plan = client
+            .plan(1, Goal::Config(4), None)
+            .expect("the old client woke the new server");
+        assert_eq!(plan.path(), vec![1, 2, 3, 4]);
+        second
+            .stop(true, Duration::from_secs(30))
+            .expect("the second server stopped");
+    }
+
+    #[test]
+    fn shutdown_and_reload_reach_an_idle_server_without_a_request() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("chain.graph");
+        write_chain_graph(&path, 12);
+        let service = unique_service("idle-flags");
+        // The default idle wait: flags set while the server blocks are seen when it ends.
+        let mut server = ServerThread::start(&path, &service, IDLE_WAIT);
+        let mut client = connect(&service);
+        let mut observer = Observer::new(&service);
+        client.info().expect("a first request");
+        observer.wait_until_asleep();
+        server.control.reload.store(true, Ordering::SeqCst);
+        let start = Instant::now();
+        loop {
+            let info = client.call(&Request::Info).expect("info");
+            if info.header.generation == 1 {
+                break;
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "the reload flag was never seen"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        client.info().expect("a request after the reload");
+        observer.wait_until_asleep();
+        // No notification: the server must notice the flag by itself.
+        let stats = server
+            .stop(false, Duration::from_secs(30))
+            .expect("an idle server noticed the shutdown flag");
+        assert_eq!(stats.reloads, 1);
+    }
 }

@@ -1,5 +1,6 @@
 //! What the planner server, the echo service and their clients agree on: the iceoryx2
-//! service type, its limits, and how a port waits for the next message.
+//! service type, its limits, and how a port polls for the next message. How an idle port
+//! stops polling and blocks, and how the other side wakes it, is in [`crate::wake`].
 //!
 //! # Service limits
 //!
@@ -48,6 +49,8 @@ use iceoryx2::service::builder::request_response::{
 use iceoryx2::service::port_factory::request_response::PortFactory as RrPortFactory;
 use schemas::ipc::{PlanStep, ReplyHeader, WireRequest};
 
+pub use crate::wake::WakeHeader;
+
 /// The service the planner serves on unless told otherwise.
 pub const DEFAULT_SERVICE: &str = "planner/plan";
 
@@ -66,13 +69,14 @@ pub const MAX_RESPONSE_BUFFER: usize = 4;
 pub const PREALLOCATED_REPLIES: usize = 512;
 pub use schemas::ipc::MAX_REPLY_CONFIGS;
 
-/// The iceoryx2 service of the planner (and of the echo baseline): a [`WireRequest`] in,
-/// a [`ReplyHeader`] and a slice of [`PlanStep`]s out.
-pub type PlannerService = RrPortFactory<ipc::Service, WireRequest, (), [PlanStep], ReplyHeader>;
+/// The iceoryx2 service of the planner (and of the echo baseline): a [`WireRequest`] with a
+/// [`WakeHeader`] in, a [`ReplyHeader`] and a slice of [`PlanStep`]s out.
+pub type PlannerService =
+    RrPortFactory<ipc::Service, WireRequest, WakeHeader, [PlanStep], ReplyHeader>;
 /// A server port of [`PlannerService`].
-pub type ServerPort = Server<ipc::Service, WireRequest, (), [PlanStep], ReplyHeader>;
+pub type ServerPort = Server<ipc::Service, WireRequest, WakeHeader, [PlanStep], ReplyHeader>;
 /// A client port of [`PlannerService`].
-pub type ClientPort = Client<ipc::Service, WireRequest, (), [PlanStep], ReplyHeader>;
+pub type ClientPort = Client<ipc::Service, WireRequest, WakeHeader, [PlanStep], ReplyHeader>;
 
 /// Keeps iceoryx2 to errors (it warns, for one, on every start that it found no config
 /// file), unless `IOX2_LOG_LEVEL` says otherwise. The log level is process-wide, so the
@@ -107,6 +111,7 @@ pub fn create_service(
 ) -> Result<PlannerService, RequestResponseOpenOrCreateError> {
     node.service_builder(name)
         .request_response::<WireRequest, [PlanStep]>()
+        .request_user_header::<WakeHeader>()
         .response_user_header::<ReplyHeader>()
         .max_clients(MAX_CLIENTS)
         .max_nodes(MAX_NODES)
@@ -127,6 +132,7 @@ pub fn open_service(
 ) -> Result<PlannerService, RequestResponseOpenError> {
     node.service_builder(name)
         .request_response::<WireRequest, [PlanStep]>()
+        .request_user_header::<WakeHeader>()
         .response_user_header::<ReplyHeader>()
         .open()
 }
@@ -146,6 +152,12 @@ pub fn create_server_port(service: &PlannerService) -> Result<ServerPort, String
 
 /// How a polling loop waits when there is nothing to do: spin, then yield, then sleep with a
 /// doubling interval. See `ARCHITECTURE.md`, "Request scheduling in planner-server".
+///
+/// The planner server and the echo use only the spin and yield stages of
+/// [`BackoffPolicy::SERVER`]: where it would start sleeping, they block until a client
+/// wakes them ([`crate::wake`]), and sleep only while a reload is being loaded (its result
+/// comes without a notification). Clients sleep while they wait for a server to appear,
+/// and for a reply they did not ask to be woken with (the server was busy when they sent).
 ///
 /// The spins are short on purpose. On a loaded machine the scheduler at times puts a
 /// client and the server on the same core; then neither can make progress while the
@@ -167,7 +179,7 @@ pub struct BackoffPolicy {
 }
 
 impl BackoffPolicy {
-    /// The server's policy. It yields for a millisecond before sleeping, not longer: a
+    /// The server's policy. It yields for a millisecond before blocking, not longer: a
     /// server that yields in a loop is always runnable, and on a machine with more busy
     /// threads than cores it crowds the others (the load test's echo phase, which follows
     /// the plan phase, had 1-in-2 runs with such co-located stretches while the idle
