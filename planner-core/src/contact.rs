@@ -224,10 +224,10 @@ impl FaceTriple {
     /// property of the prototype.
     pub fn sinusoid(&self, frame: &BaseFrame, pins: &[Vector2<f64>; 3]) -> (f64, f64) {
         let (mut c, mut s) = (0.0, 0.0);
-        for i in 0..3 {
-            let h = frame.faces[self.faces[i]].horiz;
-            c += self.w[i] * pins[i].dot(&h);
-            s += self.w[i] * pins[i].dot(&perp(&h));
+        for ((&face, &w), pin) in self.faces.iter().zip(&self.w).zip(pins) {
+            let h = frame.faces[face].horiz;
+            c += w * pin.dot(&h);
+            s += w * pin.dot(&perp(&h));
         }
         (c.hypot(s), s.atan2(c))
     }

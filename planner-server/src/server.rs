@@ -64,7 +64,7 @@ pub enum ServerError {
         path: PathBuf,
         /// What is wrong with it.
         #[source]
-        source: LoadError,
+        source: Box<LoadError>,
     },
     /// iceoryx2 refused to set up the node, the service or the port.
     #[error("cannot set up service `{service}`: {reason}")]
@@ -126,7 +126,7 @@ pub struct ServerStats {
 pub fn load_graph(path: &Path) -> Result<Served, ServerError> {
     Served::load(path).map_err(|source| ServerError::Graph {
         path: path.to_path_buf(),
-        source,
+        source: Box::new(source),
     })
 }
 
@@ -142,10 +142,8 @@ pub struct PlannerServer {
     stats: ServerStats,
     /// Requests taken from the port and not yet answered.
     queue: VecDeque<Active>,
-    /// The reload in progress, if any.
-    loading: Option<Loading>,
-    /// The file's stamp when it last changed under us and a reload was started for it.
-    changed: Option<FileStamp>,
+    /// The reload in progress and the file change that started one.
+    reloads: Reloads,
     /// Graphs served so far minus one (see [`ReplyHeader::generation`]).
     generation: u64,
     /// The longest the idle server blocks at a time.
@@ -243,8 +241,7 @@ impl PlannerServer {
                 ..ServerStats::default()
             },
             queue: VecDeque::new(),
-            loading: None,
-            changed: None,
+            reloads: Reloads::default(),
             generation: 0,
             idle_wait: IDLE_WAIT,
         })
@@ -274,8 +271,7 @@ impl PlannerServer {
                     &self.node,
                     &self.wake,
                     &mut self.stats,
-                    &mut self.loading,
-                    &mut self.changed,
+                    &mut self.reloads,
                 );
                 ctx.serve(&self.port, control, &mut self.queue, self.idle_wait)
             };
@@ -299,8 +295,7 @@ impl PlannerServer {
                         &self.node,
                         &self.wake,
                         &mut self.stats,
-                        &mut self.loading,
-                        &mut self.changed,
+                        &mut self.reloads,
                     );
                     for active in waiting {
                         let wire = *active.payload();
@@ -315,7 +310,7 @@ impl PlannerServer {
         // closed (`ClientError::Dropped`) rather than waiting for the timeout, and those
         // blocked waiting are woken to see it.
         self.queue.clear();
-        self.loading = None;
+        self.reloads.loading = None;
         self.wake.wake_all_clients();
         drop(self.port);
         drop(self.wake);
@@ -336,11 +331,19 @@ struct Ctx<'g> {
     node: &'g Node<ipc::Service>,
     wake: &'g ServerWake,
     stats: &'g mut ServerStats,
-    loading: &'g mut Option<Loading>,
-    changed: &'g mut Option<FileStamp>,
+    reloads: &'g mut Reloads,
     jaw_max: f64,
     steps: Vec<PlanStep>,
     version: u32,
+}
+
+/// The server's reloading state, kept across serving periods.
+#[derive(Default)]
+struct Reloads {
+    /// The reload in progress, if any.
+    loading: Option<Loading>,
+    /// The file's stamp when it last changed under us and a reload was started for it.
+    changed: Option<FileStamp>,
 }
 
 /// How often the loop looks whether the graph file changed.
@@ -357,8 +360,7 @@ impl<'g> Ctx<'g> {
         node: &'g Node<ipc::Service>,
         wake: &'g ServerWake,
         stats: &'g mut ServerStats,
-        loading: &'g mut Option<Loading>,
-        changed: &'g mut Option<FileStamp>,
+        reloads: &'g mut Reloads,
     ) -> Ctx<'g> {
         let graph = &served.graph;
         let meta = graph.meta();
@@ -371,8 +373,7 @@ impl<'g> Ctx<'g> {
             node,
             wake,
             stats,
-            loading,
-            changed,
+            reloads,
             jaw_max: meta.gripper.jaw_max,
             steps: Vec::with_capacity(MAX_REPLY_CONFIGS),
             version: server_version(),
@@ -454,9 +455,16 @@ impl<'g> Ctx<'g> {
             // reload is loading: its result comes without a notification. The flags are
             // looked at once more after the server has said it sleeps, so one set just
             // before is not left waiting for the timeout.
-            let slept = idle.idle(self.wake, port, idle_wait, self.loading.is_none(), || {
-                control.shutdown.load(Ordering::Relaxed) || control.reload.load(Ordering::Relaxed)
-            });
+            let slept = idle.idle(
+                self.wake,
+                port,
+                idle_wait,
+                self.reloads.loading.is_none(),
+                || {
+                    control.shutdown.load(Ordering::Relaxed)
+                        || control.reload.load(Ordering::Relaxed)
+                },
+            );
             if slept.is_some_and(|s| s != Slept::WorkWaiting) {
                 self.stats.sleeps += 1;
             }
@@ -468,7 +476,8 @@ impl<'g> Ctx<'g> {
     /// file changes once more.
     fn look_at_the_file(&mut self) {
         let now = FileStamp::of(self.path);
-        if now == self.served.stamp || now == *self.changed || self.loading.is_some() {
+        if now == self.served.stamp || now == self.reloads.changed || self.reloads.loading.is_some()
+        {
             return;
         }
         tracing::warn!(
@@ -476,7 +485,7 @@ impl<'g> Ctx<'g> {
             "the graph file changed on disk; answering from the copy validated at load until \
              the new content validates"
         );
-        *self.changed = now;
+        self.reloads.changed = now;
         self.ask_reload(None);
     }
 
@@ -484,11 +493,11 @@ impl<'g> Ctx<'g> {
     /// have changed since it began). `active`, a Reload request, is answered when the load
     /// it waits for is done.
     fn ask_reload(&mut self, active: Option<Active>) {
-        match self.loading {
+        match self.reloads.loading {
             None => {
                 let mut loading = Loading::start(self.path);
                 loading.waiting.extend(active);
-                *self.loading = Some(loading);
+                self.reloads.loading = Some(loading);
             }
             Some(ref mut loading) => {
                 loading.again = true;
@@ -500,18 +509,18 @@ impl<'g> Ctx<'g> {
     /// Looks whether the running reload is done: a new graph ends this serving period; a
     /// failure is told to the requests that waited for it, and the old graph stays.
     fn poll_reload(&mut self) -> Option<Outcome> {
-        let result = match self.loading.as_ref()?.result.try_recv() {
+        let result = match self.reloads.loading.as_ref()?.result.try_recv() {
             Ok(r) => r,
             Err(TryRecvError::Empty) => return None,
             Err(TryRecvError::Disconnected) => {
                 Err("reload failed: the loading thread ended without an answer".to_string())
             }
         };
-        let done = self.loading.take()?;
+        let done = self.reloads.loading.take()?;
         if done.again {
             let mut next = Loading::start(self.path);
             next.waiting = done.next_waiting;
-            *self.loading = Some(next);
+            self.reloads.loading = Some(next);
         }
         match result {
             Ok(graph) => Some(Outcome::Swap(Box::new(graph), done.waiting)),

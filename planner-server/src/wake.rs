@@ -679,7 +679,7 @@ mod tests {
     use crate::test_support::{connect, unique_service, Observer};
     use rand::rngs::StdRng;
     use rand::{Rng, SeedableRng};
-    use schemas::ipc::{Goal, Request, WireRequest};
+    use schemas::ipc::{Goal, Request, Start, WireRequest};
 
     /// Longer than any test: a request whose wake-up was lost would wait this long, and
     /// time out instead.
@@ -688,10 +688,11 @@ mod tests {
     fn echo_request(steps: u32) -> WireRequest {
         let mut wire = WireRequest::encode(
             &Request::Plan {
-                start: 0,
+                start: Start::Config(0),
                 goal: Goal::Config(1),
                 max_steps: u32::MAX,
                 offset: 0,
+                robust: false,
             },
             0,
         );
