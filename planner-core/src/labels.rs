@@ -760,51 +760,35 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
-    struct Csr {
-        fwd_off: Vec<u64>,
-        fwd_tgt: Vec<u32>,
-        rev_off: Vec<u64>,
-        rev_tgt: Vec<u32>,
+    /// A test graph in the library's own CSR (`crate::graph::Csr`, checked against its
+    /// references in `graph::tests`), both directions.
+    struct TestGraph {
+        fwd: crate::graph::Csr,
+        rev: crate::graph::Csr,
     }
 
-    impl Csr {
-        fn new(n: usize, edges: &[(u32, u32)]) -> Csr {
+    impl TestGraph {
+        fn new(n: usize, edges: &[(u32, u32)]) -> TestGraph {
             let mut e = edges.to_vec();
             e.sort_unstable();
             e.dedup();
-            let side = |pairs: &[(u32, u32)]| {
-                let mut off = vec![0u64; n + 1];
-                for &(u, _) in pairs {
-                    off[u as usize + 1] += 1;
-                }
-                for i in 0..n {
-                    off[i + 1] += off[i];
-                }
-                (off, pairs.iter().map(|&(_, v)| v).collect::<Vec<u32>>())
-            };
-            let (fwd_off, fwd_tgt) = side(&e);
-            let mut r: Vec<(u32, u32)> = e.iter().map(|&(u, v)| (v, u)).collect();
-            r.sort_unstable();
-            let (rev_off, rev_tgt) = side(&r);
-            Csr {
-                fwd_off,
-                fwd_tgt,
-                rev_off,
-                rev_tgt,
+            TestGraph {
+                fwd: crate::graph::Csr::forward(n, &e),
+                rev: crate::graph::Csr::reverse(n, &e),
             }
         }
 
         fn fwd(&self) -> Adjacency<'_> {
             Adjacency {
-                off: &self.fwd_off,
-                tgt: &self.fwd_tgt,
+                off: &self.fwd.off,
+                tgt: &self.fwd.tgt,
             }
         }
 
         fn rev(&self) -> Adjacency<'_> {
             Adjacency {
-                off: &self.rev_off,
-                tgt: &self.rev_tgt,
+                off: &self.rev.off,
+                tgt: &self.rev.tgt,
             }
         }
 
@@ -812,12 +796,13 @@ mod tests {
             build(self.fwd(), self.rev(), budget, &|_| {})
         }
 
+        /// Plain BFS distances from `s`: the reference the labels are checked against.
         fn bfs(&self, s: usize) -> Vec<Option<u32>> {
-            let mut dist = vec![None; self.fwd_off.len() - 1];
+            let mut dist = vec![None; self.fwd.len()];
             dist[s] = Some(0);
             let mut queue = std::collections::VecDeque::from([s]);
             while let Some(u) = queue.pop_front() {
-                for &v in self.fwd().list(u) {
+                for &v in self.fwd.list(u) {
                     if dist[v as usize].is_none() {
                         dist[v as usize] = dist[u].map(|d| d + 1);
                         queue.push_back(v as usize);
@@ -835,7 +820,7 @@ mod tests {
     /// Every pair: the label distance is the BFS distance, and the plan read off the
     /// parents is a path of exactly that many real edges from s to t.
     fn check_all_pairs(n: usize, edges: &[(u32, u32)]) {
-        let g = Csr::new(n, edges);
+        let g = TestGraph::new(n, edges);
         let labels = g.build(u64::MAX).expect("labels");
         let v = view(n, &labels);
         check_entries(&v).expect("consistent");
@@ -957,12 +942,12 @@ mod tests {
         // first hub's unpruned search goes deeper than an entry can hold.
         let chain = |n: u32| (0..n - 1).map(|i| (i, i + 1)).collect::<Vec<_>>();
         assert_eq!(
-            Csr::new(600, &chain(600)).build(u64::MAX),
+            TestGraph::new(600, &chain(600)).build(u64::MAX),
             Err(LabelsSkipped::TooFar)
         );
         // 255 vertices: no search goes deeper than MAX_DIST, which fits.
         let n = MAX_DIST as usize + 1;
-        let g = Csr::new(n, &chain(n as u32));
+        let g = TestGraph::new(n, &chain(n as u32));
         let labels = g.build(u64::MAX).expect("fits");
         let m = view(n, &labels)
             .distance(0, n as u32 - 1)
@@ -973,7 +958,7 @@ mod tests {
     #[test]
     fn the_budget_is_kept() {
         let edges = random_edges(9, 200, 0.03);
-        let g = Csr::new(200, &edges);
+        let g = TestGraph::new(200, &edges);
         let full = g.build(u64::MAX).expect("labels");
         let bytes = full.entries.len() as u64 * BYTES_PER_ENTRY;
         assert_eq!(g.build(bytes).as_ref(), Ok(&full));
@@ -986,7 +971,7 @@ mod tests {
     #[test]
     fn the_build_is_deterministic() {
         let edges = random_edges(11, 300, 0.02);
-        let g = Csr::new(300, &edges);
+        let g = TestGraph::new(300, &edges);
         let a = g.build(u64::MAX).expect("labels");
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(1)
@@ -999,7 +984,7 @@ mod tests {
     #[test]
     fn damaged_labels_never_panic_or_loop() {
         let edges = random_edges(13, 40, 0.08);
-        let g = Csr::new(40, &edges);
+        let g = TestGraph::new(40, &edges);
         let labels = g.build(u64::MAX).expect("labels");
         let mut rng = rand::rngs::StdRng::seed_from_u64(5);
         let mut path = Vec::new();

@@ -178,6 +178,15 @@ pub struct WakeHeader {
     pub listener_lo: u64,
 }
 
+// The size and field offsets the module docs give clients in other languages.
+const _: () = assert!(
+    std::mem::size_of::<WakeHeader>() == 24
+        && std::mem::offset_of!(WakeHeader, flags) == 0
+        && std::mem::offset_of!(WakeHeader, reserved) == 4
+        && std::mem::offset_of!(WakeHeader, listener_hi) == 8
+        && std::mem::offset_of!(WakeHeader, listener_lo) == 16
+);
+
 impl WakeHeader {
     /// The listener to notify, if the request asks for it.
     pub fn wake_listener(&self) -> Option<u128> {

@@ -37,6 +37,11 @@ pub struct ConfigRecord {
     pub translation: [f64; 3],
 }
 
+// The size `docs/graph-format.md` and `ARCHITECTURE.md` quote (a record is read in place,
+// so a change is a format change: `planner_core::graph_file::FORMAT_VERSION`).
+const _: () = assert!(core::mem::size_of::<ConfigRecord>() == 192);
+const _: () = assert!(core::mem::align_of::<ConfigRecord>() == 8);
+
 impl ConfigRecord {
     /// The usable jaw bound δ' = min(δ*, jaw_max).
     pub fn jaw_usable(&self, jaw_max: f64) -> f64 {

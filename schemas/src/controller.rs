@@ -124,6 +124,9 @@ pub struct Command {
     pub theta: f64,
 }
 
+// The size `docs/api.md` quotes; a change is a protocol change (its type name's version).
+const _: () = assert!(core::mem::size_of::<Command>() == 136);
+
 /// Why a received [`Command`] is malformed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CommandError {
@@ -421,6 +424,9 @@ pub struct Ack {
     pub text: [u8; ACK_TEXT_LEN],
 }
 
+// The size `docs/api.md` quotes; a change is a protocol change (its type name's version).
+const _: () = assert!(core::mem::size_of::<Ack>() == 256);
+
 impl Default for Ack {
     fn default() -> Self {
         Zeroable::zeroed()
@@ -519,6 +525,9 @@ pub struct PinState {
     pub extension: f64,
 }
 
+// The size `docs/api.md` quotes; a change is a protocol change (its type name's version).
+const _: () = assert!(core::mem::size_of::<PinState>() == 16);
+
 /// The controller's periodic report (also its heartbeat).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, ZeroCopySend)]
@@ -558,6 +567,9 @@ pub struct State {
     /// The extended pins (extension > 0), in grid order.
     pub pins: [PinState; MAX_REPORTED_PINS],
 }
+
+// The size `docs/api.md` quotes; a change is a protocol change (its type name's version).
+const _: () = assert!(core::mem::size_of::<State>() == 352);
 
 impl Default for State {
     fn default() -> Self {

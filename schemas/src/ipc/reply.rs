@@ -131,6 +131,9 @@ pub struct ReplyHeader {
     pub text: [u8; REPLY_TEXT_LEN],
 }
 
+// The size `docs/api.md` quotes; a change is a protocol change (`PROTOCOL_VERSION`).
+const _: () = assert!(core::mem::size_of::<ReplyHeader>() == 592);
+
 impl Default for ReplyHeader {
     fn default() -> Self {
         Zeroable::zeroed()
@@ -200,6 +203,9 @@ pub struct PlanStep {
     /// Describe).
     pub margin: f64,
 }
+
+// The size `docs/api.md` quotes; a change is a protocol change (`PROTOCOL_VERSION`).
+const _: () = assert!(core::mem::size_of::<PlanStep>() == 112);
 
 impl PlanStep {
     /// The step for configuration `id` stored as `rec`, in a graph whose jaw range ends at

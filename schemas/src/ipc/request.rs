@@ -129,6 +129,9 @@ pub struct WireRequest {
     pub goal_dtheta: f64,
 }
 
+// The size `docs/api.md` quotes; a change is a protocol change (`PROTOCOL_VERSION`).
+const _: () = assert!(core::mem::size_of::<WireRequest>() == 152);
+
 /// A pose within one base face, as in `model.md`: (x, y) of the base face's centroid and
 /// the angle θ of its first edge.
 #[derive(Clone, Copy, Debug, PartialEq)]
