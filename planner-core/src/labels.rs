@@ -38,8 +38,9 @@
 //! **Parallel build.** Hubs are processed in batches (1, 2, 4, … up to 64) whose
 //! searches run in parallel and prune with the labels of earlier batches only. A search
 //! that could have been pruned by a hub of its own batch adds entries that are redundant
-//! but true distances, so the cover and every answer stay exact; the labels come out
-//! about 8 % larger than a sequential build for about half the time on two cores. Batches
+//! but true distances, so the cover and every answer stay exact; the labels come out a
+//! little larger than a sequential build's, in much less time (`docs/performance.md`,
+//! "Building the default graph"). Batches
 //! and their merge order are fixed by rank, so the result does not depend on the number
 //! of threads: the same graph always gives the same bytes.
 
@@ -66,9 +67,9 @@ const ORDER_SAMPLES: usize = 1024;
 /// Sampled trees are grown in chunks of this many, in parallel.
 const ORDER_CHUNK: usize = 64;
 
-/// Sampling stops once the trees have visited this many times the number of vertices
-/// (measured on the default graph: 64 gives labels 0.5 % larger than 1024 whole trees,
-/// 32 gives 5 % larger).
+/// Sampling stops once the trees have visited this many times the number of vertices:
+/// past this, more samples barely shrink the labels, and fewer make them grow
+/// (`docs/performance.md`, "Building the default graph").
 const ORDER_VISITS_PER_VERTEX: u64 = 64;
 
 const UNSEEN: u8 = u8::MAX;

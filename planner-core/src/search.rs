@@ -20,8 +20,9 @@
 //!    between the two ends in topological order.
 //!
 //! Both give shortest plans; where several plans are shortest they may pick different
-//! ones. Measured on the default graph: about 2 µs a reachable pair with labels, about
-//! 90 µs by search (`cargo bench -p planner-core --bench search`).
+//! ones. The labels answer a reachable pair tens of times faster than the search does
+//! (`docs/performance.md`, "Path queries"), which is why the search is only the
+//! fallback.
 //!
 //! [`plan_bfs_reference`] is the plain one-directional BFS the tests compare against.
 
@@ -427,9 +428,10 @@ impl<'g> Searcher<'g> {
     /// on that face or an input is not finite.
     ///
     /// A linear scan over the configurations, memory-bound at one cache line per
-    /// configuration (measured: about 13 µs for 10^4): it runs once per query to snap
-    /// a measured pose onto the graph, next to which an index (a k-d tree per base
-    /// face) would not pay for its build and storage at this project's graph sizes.
+    /// configuration (`docs/performance.md`, "Nearest configuration"): it runs once per
+    /// query to snap a measured pose onto the graph, next to which an index (a k-d tree
+    /// per base face) would not pay for its build and storage at this project's graph
+    /// sizes.
     pub fn nearest(&self, base_face: u32, x: f64, y: f64, theta: f64, scale: f64) -> Option<u32> {
         if !(x.is_finite() && y.is_finite() && theta.is_finite() && scale.is_finite()) {
             return None;

@@ -222,8 +222,7 @@ fn bundled_graph(dir: &Path) -> PathBuf {
     path
 }
 
-/// The pictures of a real graph: one panel per plan step, the graph's counts, and the
-/// `planner render` subcommands writing files.
+/// The pictures of a real graph: one panel per plan step, and the graph's counts.
 #[test]
 fn pictures_of_the_bundled_graph() {
     let dir = tempfile::tempdir().expect("temp dir");

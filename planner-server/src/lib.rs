@@ -2,8 +2,8 @@
 //! request/response. This is what other programs link to talk to the planner; the
 //! `planner` command line (crate `planner-cli`) is one of them.
 //!
-//! * [`server`]: the serving loop (maps a graph file, answers [`schemas::ipc`] requests,
-//!   reloads on request or SIGHUP, stops on SIGINT/SIGTERM).
+//! * [`server`]: the serving loop (loads a graph file, answers [`schemas::ipc`] requests,
+//!   reloads on request, on SIGHUP or when the file changes, stops on SIGINT/SIGTERM).
 //! * [`served`]: a graph as the server holds it: a validated private copy, its capture
 //!   index, the stamp of the file it came from.
 //! * [`client`]: [`client::PlannerClient`], a blocking client with a timeout on every call.

@@ -1,10 +1,11 @@
-//! The serving loop: one thread answering every client of the service from a mapped graph.
+//! The serving loop: one thread answering every client of the service from one graph.
 //!
-//! The graph file is mapped and validated before the service is even opened, so a missing
-//! or corrupt file stops the server with the reason and nothing half-started is left
-//! behind. Requests are answered one at a time, in rounds over the waiting clients; a query
-//! takes microseconds (see `ecosystem-notes.md`), so a single thread keeps every answer
-//! exactly the library's and needs no locking around the graph swap on reload.
+//! The graph file is read into the server's own memory and validated before the service
+//! is even opened ([`crate::served`] says why it is not mapped), so a missing or corrupt
+//! file stops the server with the reason and nothing half-started is left behind.
+//! Requests are answered one at a time, in rounds over the waiting clients; a query takes
+//! microseconds (`docs/performance.md`), so a single thread keeps every answer exactly
+//! the library's and needs no locking around the graph swap on reload.
 //!
 //! Between requests the loop polls (spinning, then yielding); after a millisecond without
 //! one it blocks until a client notifies it, at most [`IDLE_WAIT`] at a time so that the
@@ -12,9 +13,9 @@
 //! makes the notification cost nothing on the loaded path and lose no wake-up is in
 //! [`crate::wake`].
 //!
-//! Reload (a Reload request or SIGHUP) opens and validates the new file while the old one
-//! keeps serving; the swap happens between two requests, so no query is dropped or
-//! answered from a mix of graphs. A failed reload keeps the old graph.
+//! Reload (a Reload request, SIGHUP, or the file changing on disk) reads and validates the
+//! new file while the old one keeps serving; the swap happens between two requests, so no
+//! query is dropped or answered from a mix of graphs. A failed reload keeps the old graph.
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -97,7 +98,7 @@ pub struct ServerConfig {
 pub struct ServerControl {
     /// Set to stop serving; the loop finishes the request in hand and returns.
     pub shutdown: Arc<AtomicBool>,
-    /// Set to reload the graph file (cleared by the server): it is opened and validated on
+    /// Set to reload the graph file (cleared by the server): it is read and validated on
     /// a helper thread while the old graph keeps answering, and swapped in between two
     /// requests.
     pub reload: Arc<AtomicBool>,
@@ -130,7 +131,7 @@ pub fn load_graph(path: &Path) -> Result<Served, ServerError> {
     })
 }
 
-/// A server ready to serve: graph mapped, node, service and port created.
+/// A server ready to serve: graph loaded, node, service and port created.
 pub struct PlannerServer {
     // Drop order matters: the port before the service before the node.
     port: ServerPort,
@@ -158,9 +159,9 @@ enum Outcome {
     Swap(Box<Served>, Vec<Active>),
 }
 
-/// A reload in progress: the new file is opened and validated on a helper thread (for the
-/// default graph with its labels that takes about 100 ms), while this thread keeps
-/// answering from the old graph.
+/// A reload in progress: the new file is read and validated on a helper thread (its time:
+/// `docs/performance.md`, "Opening a graph file"), while this thread keeps answering
+/// from the old graph.
 struct Loading {
     result: mpsc::Receiver<Result<Served, String>>,
     /// Reload requests to answer once the new graph is in (or has failed).
@@ -195,7 +196,7 @@ impl Loading {
 }
 
 impl PlannerServer {
-    /// Maps the graph, cleans up after dead nodes, and creates the service and server port.
+    /// Loads the graph, cleans up after dead nodes, and creates the service and server port.
     pub fn start(mut config: ServerConfig) -> Result<PlannerServer, ServerError> {
         // The graph first: a bad file must not leave a service behind.
         let served = load_graph(&config.graph)?;

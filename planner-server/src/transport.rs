@@ -25,7 +25,8 @@
 //! growable segment reserves 255 segments; a client has 2 x (4 + 4) + 2 = 18 channels; and
 //! iceoryx2's worst-case chunk formula gives 64 x 8 x 8 = 4096 reply chunks: ~2 x 10^7
 //! flags per connection, which the server clears whenever a client goes away, stalling
-//! every other client (measured: 0.6-0.9 s stalls in a load test). With one static segment
+//! every other client (stalls of most of a second in a load test: `docs/performance.md`,
+//! "Waiting and scheduling in the server"). With one static segment
 //! and the reply chunks capped at [`PREALLOCATED_REPLIES`] it is 18 x 512 ~ 10^4 flags:
 //! microseconds. Long plans still go out whole, in parts (see `schemas::ipc`). The cap is
 //! ample for clients that take their replies (every [`crate::client::PlannerClient`]
@@ -161,11 +162,10 @@ pub fn create_server_port(service: &PlannerService) -> Result<ServerPort, String
 ///
 /// The spins are short on purpose. On a loaded machine the scheduler at times puts a
 /// client and the server on the same core; then neither can make progress while the
-/// other spins, and every microsecond of spin is added to the round trip. With the server
-/// spinning 50 µs and the client 20 µs, whole runs of consecutive round trips took 74 µs
-/// (20 + 50 + the work) instead of 3-5 µs; with 5 µs each they take 13-19 µs at worst.
-/// A yield costs little when nothing else wants the core (it returns at once), and hands
-/// the core over when something does.
+/// other spins, and every microsecond of spin is added to the round trip (the runs that
+/// showed it: `docs/performance.md`, "Waiting and scheduling in the server"). A yield
+/// costs little when nothing else wants the core (it returns at once), and hands the
+/// core over when something does.
 #[derive(Clone, Copy, Debug)]
 pub struct BackoffPolicy {
     /// Busy-poll this long after the last message (lowest latency under load).
@@ -181,9 +181,8 @@ pub struct BackoffPolicy {
 impl BackoffPolicy {
     /// The server's policy. It yields for a millisecond before blocking, not longer: a
     /// server that yields in a loop is always runnable, and on a machine with more busy
-    /// threads than cores it crowds the others (the load test's echo phase, which follows
-    /// the plan phase, had 1-in-2 runs with such co-located stretches while the idle
-    /// planner yielded for 20 ms; 1 in 5 with 1 ms).
+    /// threads than cores it crowds the others (a longer window made the load test's echo
+    /// phase, which follows the plan phase, worse: `docs/performance.md`).
     pub const SERVER: BackoffPolicy = BackoffPolicy {
         spin: Duration::from_micros(5),
         yield_until: Duration::from_millis(1),

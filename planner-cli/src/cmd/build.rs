@@ -47,7 +47,7 @@ pub struct BuildArgs {
     #[arg(long)]
     pub json: bool,
     /// Write no distance labels: a smaller file and a much faster build, but every plan
-    /// is then a search (about 100 µs instead of 3 µs on the default graph).
+    /// is then a search, tens of times slower (figures: docs/performance.md).
     #[arg(long)]
     pub no_labels: bool,
     /// Most MiB the distance labels may take; past it the file gets none (never part).

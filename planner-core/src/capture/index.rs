@@ -39,12 +39,9 @@
 //! instead. Prototypes are recognised by every number the margin reads (bit for bit), so
 //! a file whose records of one layer differ elsewhere still gets exact answers.
 //!
-//! Measured on the default graph (81,888 configurations, 6,480 prototypes) on the
-//! project's loaded 2-core VM (`cargo bench -p planner-core --bench capture`): the build
-//! takes about 5 ms (one pass over the records), a query 6–12 µs whatever the box's size
-//! (it looks at the 215 or so prototypes of one orientation bucket; a point box at a
-//! configuration's pose has about 14 captures, a 0.5 mm / 2° box about 3.5), the margin
-//! of one step 70 ns.
+//! The build is one pass over the records, and a query looks at the prototypes of one
+//! orientation bucket only, so its cost hardly depends on the box's size (figures:
+//! `docs/performance.md`, "Capture and robust plans").
 
 use super::margin::{rotate_back, ConfigGeometry, PoseBox, RecordError, Sweep};
 use crate::graph_file::Graph;

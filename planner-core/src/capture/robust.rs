@@ -36,10 +36,10 @@
 //! goals, so labels that disagree with the edges (a damaged file) cannot give a wrong
 //! plan: the search answers instead.
 //!
-//! On the default graph (plans of 9.6 steps on average) the DAG has about 35 vertices,
-//! but telling them apart takes about 190 merges, so the two ways cost about the same:
-//! a robust plan takes about 1.3 times a plain plan by search, a hundred times a plain
-//! plan read off the labels (`cargo bench -p planner-core --bench capture`).
+//! On the default graph the DAG is small, but telling its vertices apart by the labels
+//! takes several merges each, so the two ways cost about the same, and a robust plan
+//! costs about what a plain plan by search does (figures: `docs/performance.md`,
+//! "Capture and robust plans").
 
 use super::index::CaptureIndex;
 use super::margin::PoseBox;
@@ -51,8 +51,9 @@ use crate::search::{PlanError, Searcher, Unreachable};
 /// searches are cheaper.
 const LABEL_GOALS: usize = 4;
 
-/// Radius of the goals' ball in label layering: on the default graph about 230
-/// vertices, a few microseconds, and it settles the last layers without merges.
+/// Radius of the goals' ball in label layering: a few hundred vertices on the default
+/// graph, cheap next to the merges it saves, and it settles the last layers without
+/// merges.
 const BALL_RADIUS: u32 = 3;
 
 /// The goals' ball stops growing past a level of this many vertices.

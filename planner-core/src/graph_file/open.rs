@@ -146,7 +146,8 @@ impl Graph {
         // also misses the TLB. Asked before the first read, the kernel brings pages not
         // yet cached into 2 MiB folios and maps them whole (where the file system
         // supports it; elsewhere, and for pages already cached small, this does nothing).
-        // About a fifth off a labelled plan's time on the default graph.
+        // Worth about a fifth of a labelled plan's time (docs/performance.md, "Path
+        // queries").
         #[cfg(target_os = "linux")]
         let _ = map.advise(memmap2::Advice::HugePage);
         Graph::from_backing(path.to_path_buf(), Backing::Map(map), opts)
