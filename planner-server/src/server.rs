@@ -179,7 +179,8 @@ impl Loading {
         let spawned = std::thread::Builder::new()
             .name("graph-reload".into())
             .spawn(move || {
-                let _ = tx.send(Served::load(&path).map_err(|e| format!("reload failed: {e}")));
+                let _ = tx
+                    .send(Served::load(&path).map_err(|e| format!("reload failed: {}", chain(&e))));
             });
         if let Err(e) = spawned {
             // No thread, no reload: reported like any failed one.
@@ -335,6 +336,18 @@ struct Ctx<'g> {
     jaw_max: f64,
     steps: Vec<PlanStep>,
     version: u32,
+}
+
+/// An error and its sources, one message: "a: b: c".
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        text.push_str(": ");
+        text.push_str(&s.to_string());
+        source = s.source();
+    }
+    text
 }
 
 /// The server's reloading state, kept across serving periods.

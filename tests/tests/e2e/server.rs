@@ -191,18 +191,14 @@ fn synth(seed: u64, n: usize, jaw_max: f64) -> Synth {
         for _ in 0..size {
             let mut c: ConfigRecord = bytemuck_zeroed();
             c.base_face = face;
-            let mut faces = [0u32; 3];
-            let mut k = 0;
-            for f in 0..6u32 {
-                if f != face && k < 3 && rng.gen_bool(0.6) {
-                    faces[k] = f;
-                    k += 1;
-                }
-            }
-            while k < 3 {
-                faces[k] = faces[k.saturating_sub(1)] + 1;
-                k += 1;
-            }
+            // Three distinct faces of the cube other than the base face.
+            let others: Vec<u32> = (0..6u32).filter(|&f| f != face).collect();
+            let first_other = rng.gen_range(0..others.len() - 2);
+            let faces = [
+                others[first_other],
+                others[first_other + 1],
+                others[first_other + 2],
+            ];
             c.faces = faces;
             for p in 0..3 {
                 c.pins[p] = [
