@@ -1,0 +1,69 @@
+"""Reaching the server: no server, a stuck one, one that stops; how the client waits."""
+
+from __future__ import annotations
+
+import os
+import signal
+import statistics
+import time
+
+import pytest
+
+import gripper_planner as gp
+from conftest import Server, unique
+
+
+def test_no_server_raises_server_not_found_within_the_timeout():
+    start = time.monotonic()
+    with pytest.raises(gp.ServerNotFound) as err:
+        gp.PlannerClient(unique("nobody"), timeout=0.3)
+    waited = time.monotonic() - start
+    assert 0.3 <= waited < 2.0
+    assert "planner serve" in str(err.value)
+
+
+def test_a_stuck_server_times_out_without_spinning_and_recovers(default_graph, workdir):
+    server = Server(default_graph, unique("stuck"), workdir / "stuck.log")
+    try:
+        client = gp.PlannerClient(server.service, timeout=1.0)
+        assert client.plan(5, 5).path == [5]
+        os.kill(server.proc.pid, signal.SIGSTOP)
+        try:
+            wall, cpu = time.monotonic(), time.process_time()
+            with pytest.raises(gp.PlannerTimeout):
+                client.plan(5, 5)
+            wall, cpu = time.monotonic() - wall, time.process_time() - cpu
+        finally:
+            os.kill(server.proc.pid, signal.SIGCONT)
+        assert 1.0 <= wall < 3.0
+        # Blocked on the listener, not polling: a spinning wait would burn ~1 s of CPU.
+        assert cpu < 0.1 * wall, (cpu, wall)
+        # The server resumes; the late reply to the abandoned request is not taken for
+        # the next one's (request ids are checked).
+        assert client.plan(5, 5).path == [5]
+    finally:
+        server.stop()
+
+
+def test_a_stopped_server_is_reported_not_waited_for(default_graph, workdir):
+    server = Server(default_graph, unique("stopped"), workdir / "stopped.log")
+    client = gp.PlannerClient(server.service, timeout=2.0)
+    assert client.describe(5).id == 5
+    server.stop()
+    start = time.monotonic()
+    with pytest.raises((gp.ServerNotFound, gp.ConnectionLost)):
+        client.describe(5)
+    assert time.monotonic() - start < 2.0
+
+
+def test_an_idle_server_is_woken_by_the_request(client):
+    # Idle past its polling window (1 ms) the server blocks on its listener; unless the
+    # client notifies, a request waits for the end of that block (up to 100 ms, ~50 ms
+    # on average). Woken, it answers in well under a millisecond of server time.
+    latencies = []
+    for _ in range(9):
+        time.sleep(0.05)
+        start = time.monotonic()
+        client.describe(5)
+        latencies.append(time.monotonic() - start)
+    assert statistics.median(latencies) < 0.02, latencies
