@@ -610,9 +610,15 @@ fn check_reply(
             steps.len()
         )));
     }
-    // A plan of n steps has n + 1 configurations; every other answer says 0 steps. The echo
-    // service follows the same rules, so the checks cost both sides the same.
-    if status == Status::Ok && total > 0 && header.steps as usize + 1 != total {
+    // A plan of n steps has n + 1 configurations; every other answer (a capture list, one
+    // configuration) says 0 steps. The echo service follows the same rules, so the checks
+    // cost both sides the same.
+    let steps_of_total = if header.kind == kind::PLAN {
+        total.saturating_sub(1)
+    } else {
+        0
+    };
+    if status == Status::Ok && total > 0 && header.steps as usize != steps_of_total {
         return Err(ClientError::BadReply(format!(
             "reply says {} steps but the answer has {total} configurations",
             header.steps
@@ -624,4 +630,40 @@ fn check_reply(
         steps,
         latency,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reply(kind: u32, steps: u32, total: u32) -> (ReplyHeader, Vec<PlanStep>, WireRequest) {
+        let wire = WireRequest {
+            kind,
+            request_id: 7,
+            ..WireRequest::default()
+        };
+        let header = ReplyHeader {
+            version: PROTOCOL_VERSION,
+            request_id: 7,
+            kind,
+            steps,
+            total,
+            ..ReplyHeader::default()
+        };
+        (header, vec![PlanStep::default(); total as usize], wire)
+    }
+
+    #[test]
+    fn a_plan_says_its_steps_and_every_other_answer_zero() {
+        let check = |(h, s, w): (ReplyHeader, Vec<PlanStep>, WireRequest)| {
+            check_reply(h, s, &w, Duration::ZERO).is_ok()
+        };
+        assert!(check(reply(kind::PLAN, 21, 22)));
+        assert!(!check(reply(kind::PLAN, 0, 22)));
+        // A capture list of 22 configurations is no 21-step plan (the server says 0).
+        assert!(check(reply(kind::CAPTURE, 0, 22)));
+        assert!(!check(reply(kind::CAPTURE, 21, 22)));
+        assert!(check(reply(kind::DESCRIBE, 0, 1)));
+        assert!(!check(reply(kind::DESCRIBE, 1, 1)));
+    }
 }
