@@ -67,3 +67,10 @@ def test_an_idle_server_is_woken_by_the_request(client):
         client.describe(5)
         latencies.append(time.monotonic() - start)
     assert statistics.median(latencies) < 0.02, latencies
+
+
+def test_an_invalid_service_name_is_a_planner_error():
+    with pytest.raises(gp.PlannerError) as err:
+        gp.PlannerClient("", timeout=0.1)
+    assert not isinstance(err.value, gp.PlanError)
+    assert "invalid service name" in str(err.value)

@@ -17,7 +17,7 @@ from .errors import (
     ProtocolError,
     ServerNotFound,
 )
-from .types import Capture, Configuration, Plan, Pose, PoseBox, Region, wrap_angle
+from .model import Capture, Configuration, Plan, Pose, PoseBox, Region, wrap_angle
 
 __all__ = [
     "DEFAULT_SERVICE",

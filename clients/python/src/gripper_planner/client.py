@@ -37,7 +37,7 @@ from .errors import (
     ProtocolError,
     ServerNotFound,
 )
-from .types import Capture, Configuration, Plan, Pose, PoseBox, wrap_angle
+from .model import Capture, Configuration, Plan, Pose, PoseBox, wrap_angle
 
 #: The service ``planner serve`` uses unless told otherwise.
 DEFAULT_SERVICE = "planner/plan"
@@ -54,6 +54,26 @@ Goal = Union[int, Pose, PoseBox]
 _STEP_SIZE = ctypes.sizeof(w.PlanStep)
 _HEADER_SIZE = ctypes.sizeof(w.ReplyHeader)
 _U32_MAX = 0xFFFF_FFFF
+
+
+#: The binding's exceptions a call can meet (out of shared memory, a broken connection).
+_IPC_ERRORS = (
+    iox2.LoanError,
+    iox2.RequestSendError,
+    iox2.ReceiveError,
+    iox2.NotifierNotifyError,
+    iox2.ListenerWaitError,
+    iox2.ConnectionFailure,
+)
+
+#: The binding's exceptions setting up a client can meet.
+_SETUP_ERRORS = (
+    iox2.NodeCreationFailure,
+    iox2.ClientCreateError,
+    iox2.NotifierCreateError,
+    iox2.ListenerCreateError,
+    iox2.SemanticStringError,
+)
 
 
 def _quiet_logs() -> None:
@@ -150,11 +170,21 @@ class PlannerClient:
         _quiet_logs()
         self.service = service
         self.timeout = float(timeout)
+        self._port = self._listener = self._notifier = None
+        try:
+            self._connect()
+        except _SETUP_ERRORS as e:
+            raise PlannerError(
+                f"iceoryx2 setup failed for `{service}`: {type(e).__name__}: {e}"
+            ) from e
+
+    def _connect(self) -> None:
+        service = self.service
         # Distinct per process, so that request ids in logs are not all 1, 2, 3...
         self._next_id = (os.getpid() & 0xFFFF_FFFF) << 32
         try:
             name = iox2.ServiceName.new(service)
-        except Exception as e:  # the binding raises its own SemanticStringError
+        except iox2.SemanticStringError as e:
             raise PlannerError(f"invalid service name `{service}`: {e}") from e
         self._node = (
             iox2.NodeBuilder.new()
@@ -228,7 +258,14 @@ class PlannerClient:
     # ----------------------------------------------------------------- the exchange
 
     def _send(self, wire: w.WireRequest) -> _Reply:
-        """Sends ``wire`` (with a fresh request id) and waits for its reply."""
+        """Sends ``wire`` (with a fresh request id) and waits for its reply; iceoryx2's
+        own failures become :class:`PlannerError`."""
+        try:
+            return self._exchange(wire)
+        except _IPC_ERRORS as e:
+            raise PlannerError(f"IPC failure on `{self.service}`: {type(e).__name__}: {e}") from e
+
+    def _exchange(self, wire: w.WireRequest) -> _Reply:
         self._next_id = (self._next_id + 1) & 0xFFFF_FFFF_FFFF_FFFF
         wire.version = w.PROTOCOL_VERSION
         wire.request_id = self._next_id

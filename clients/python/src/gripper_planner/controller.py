@@ -17,7 +17,7 @@ import iceoryx2 as iox2
 
 from . import _wire as w
 from .errors import PlannerError, PlannerTimeout, ServerNotFound
-from .types import Pose, wrap_angle
+from .model import Pose, wrap_angle
 
 #: The controller name ``gripper-bridge`` uses unless told otherwise.
 DEFAULT_CONTROLLER = "gripper/sim"
