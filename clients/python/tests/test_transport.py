@@ -74,3 +74,27 @@ def test_an_invalid_service_name_is_a_planner_error():
         gp.PlannerClient("", timeout=0.1)
     assert not isinstance(err.value, gp.PlanError)
     assert "invalid service name" in str(err.value)
+
+
+def test_reload_answers_with_the_graph_served_or_the_reason_it_failed(chain_graph, workdir):
+    import shutil
+
+    path = workdir / "reloaded.graph"
+    shutil.copyfile(chain_graph, path)
+    server = Server(path, unique("reload"), workdir / "reload.log")
+    try:
+        client = gp.PlannerClient(server.service, timeout=10.0)
+        before = client.info()
+        assert client.reload() == before
+        # A file that is no graph: refused with the reason, the old graph still served.
+        tmp = workdir / "garbage.tmp"
+        tmp.write_bytes(b"not a graph file" * 100)
+        tmp.replace(path)
+        with pytest.raises(gp.PlanError) as err:
+            client.reload()
+        assert err.value.status == "reload_failed"
+        assert err.value.text and err.value.text in str(err.value)
+        assert client.info() == before
+        assert client.plan(0, 300).steps == 300
+    finally:
+        server.stop()
