@@ -134,8 +134,8 @@ pub fn run(args: QueryArgs) -> anyhow::Result<()> {
         return Ok(());
     }
 
-    let (start, goal) = args.question.wire()?;
     if args.capture {
+        let start = args.question.start()?;
         let Start::Observed(observed) = start else {
             bail!("--capture needs the observed pose: --from-pose BASE,X,Y,THETA");
         };
@@ -161,6 +161,7 @@ pub fn run(args: QueryArgs) -> anyhow::Result<()> {
         }
         return Ok(());
     }
+    let (start, goal) = args.question.wire()?;
     let plan = client.plan_from(start, goal, args.question.max_steps, args.question.robust)?;
     let configurations: Vec<Configuration> =
         plan.configs.iter().map(Configuration::of_step).collect();
