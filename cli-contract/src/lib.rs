@@ -10,10 +10,12 @@
 //!   graph hash as 16 hex digits, angles wrapped to (−π, π], one status vocabulary
 //!   (the wire protocol's names, [`schemas::ipc::Status::name`], and a few of the
 //!   command line's own).
+//! * [`pose`]: poses and their uncertainty as both command lines spell them.
 
 pub mod doc;
 pub mod exit;
 pub mod out;
+pub mod pose;
 
 /// Version of the JSON documents the command lines print: bumped when a field changes
 /// meaning or goes away (fields may be added without a bump).

@@ -37,7 +37,9 @@ use schemas::ipc::{PlanStep, Pose};
 use serde::{Deserialize, Serialize};
 
 use crate::controller::Controller;
-use crate::schedule::{build_schedule, place_command, Schedule};
+use crate::schedule::{
+    build_schedule, capture_commands, place_command, Schedule, CAPTURE_STEP, NO_CONFIG,
+};
 use crate::transport::POLL;
 use gripper_sim::geometry::ObjectModel;
 use planner_core::pose;
@@ -178,7 +180,7 @@ impl From<Pose> for PoseJson {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Failure {
     /// The step that failed (1-based; the first step to run if it failed before any
-    /// command of it).
+    /// command of it; 0 for the capture of a plan that starts with one).
     pub step: usize,
     /// Steps completed (so the run resumes with `--resume-from` this).
     pub completed_steps: usize,
@@ -211,12 +213,12 @@ pub struct SentCommand {
     pub nominal_duration: f64,
 }
 
-/// What happened in one step.
+/// What happened in one step (or in the capture: step 0).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct StepReport {
-    /// The step (1-based).
+    /// The step (1-based; 0 for the capture).
     pub step: usize,
-    /// Its source configuration.
+    /// Its source configuration ([`NO_CONFIG`] for the capture).
     pub from: u32,
     /// Its target configuration.
     pub to: u32,
@@ -233,6 +235,10 @@ pub struct StepReport {
 pub enum Event<'a> {
     /// The object was placed at the start configuration (simulator).
     Placed(u32),
+    /// The capture of the object lying on the plate by this configuration starts.
+    CaptureStarted(u32),
+    /// The capture is done: the object is held at the first configuration's pose.
+    Captured(&'a StepReport),
     /// A step is about to start.
     StepStarted {
         /// The step.
@@ -259,6 +265,8 @@ pub struct RunReport {
     pub resumed_after: usize,
     /// Steps completed in all.
     pub completed_steps: usize,
+    /// The capture, when the plan started with one and this run did it.
+    pub capture: Option<StepReport>,
     /// The outcome: `None` on success.
     pub failure: Option<Failure>,
     /// The final pose reported by the controller (on success, if known).
@@ -281,6 +289,10 @@ pub struct RunReport {
 pub struct PlanContext {
     /// s0..sn.
     pub plan: Vec<PlanStep>,
+    /// Whether the plan starts by capturing the object from the plate with s0 (the
+    /// object lies in a box s0 captures, no pin set) rather than with the object held
+    /// at s0.
+    pub capture: bool,
     /// The gripper.
     pub gripper: Gripper,
     /// The object.
@@ -295,9 +307,19 @@ impl PlanContext {
         let schedule = build_schedule(&plan, &gripper);
         PlanContext {
             plan,
+            capture: false,
             gripper,
             model,
             schedule,
+        }
+    }
+
+    /// The same for a plan that starts by capturing the object lying on the plate: `plan`
+    /// begins with the capturing configuration (`model.md`, "Capture and robustness").
+    pub fn with_capture(plan: Vec<PlanStep>, gripper: Gripper, model: ObjectModel) -> PlanContext {
+        PlanContext {
+            capture: true,
+            ..PlanContext::new(plan, gripper, model)
         }
     }
 
@@ -540,6 +562,64 @@ impl<C: Controller> Executor<C> {
         }
     }
 
+    /// Checks that the controller may start a capture: nothing pressed, no pin out, and
+    /// (on a simulator) an object on the plate. Where the object lies is not checked: on a
+    /// real cell only the observed box is known, and whether the capture brings the
+    /// object to the configuration's pose is checked after it, as after every step.
+    fn capture_check(state: &State) -> Result<(), Fault> {
+        if state.has(flags::ESTOP) {
+            return Err(Fault::EStop {
+                reason: "the emergency stop is pressed".into(),
+            });
+        }
+        if state.extended_total > 0 {
+            return Err(Fault::StartState {
+                reason: format!(
+                    "{} pins are extended; a capture starts with every pin retracted",
+                    state.extended_total
+                ),
+            });
+        }
+        if state.has(flags::SIMULATED) && !state.has(flags::HAS_OBJECT) {
+            return Err(Fault::StartState {
+                reason: "the simulated controller holds no object (start it with \
+                         --object-pose BASE,X,Y,THETA)"
+                    .into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The pose in `ack` (if the controller knows it) against `b`'s planned pose: the
+    /// pose and its error, or a mismatch beyond the tolerance.
+    fn check_pose(
+        ctx: &PlanContext,
+        ack: Option<Ack>,
+        b: &PlanStep,
+    ) -> Result<Option<(Pose, f64)>, Fault> {
+        let Some(ack) = ack.filter(|a| a.flags & flags::POSE_KNOWN != 0) else {
+            return Ok(None);
+        };
+        let actual = Pose {
+            base_face: ack.base_face,
+            x: ack.x,
+            y: ack.y,
+            theta: ack.theta,
+        };
+        let expected = pose::of_step(b);
+        let error = ctx.model.pose_error(&actual, &expected);
+        // A NaN error (a corrupt pose) must fail too.
+        if error.is_nan() || error > ctx.model.pose_tolerance() {
+            return Err(Fault::PoseMismatch {
+                expected: expected.into(),
+                actual: actual.into(),
+                error,
+                tolerance: ctx.model.pose_tolerance(),
+            });
+        }
+        Ok(Some((actual, error)))
+    }
+
     /// Checks that the controller may start after `completed` steps; returns whether the
     /// object must be placed first.
     fn start_check(
@@ -634,6 +714,7 @@ impl<C: Controller> Executor<C> {
             total_steps: total,
             resumed_after: completed,
             completed_steps: completed,
+            capture: None,
             failure: None,
             final_pose: None,
             final_pose_error: None,
@@ -652,6 +733,43 @@ impl<C: Controller> Executor<C> {
         report.ignored_acks = self.ignored_acks;
         report.first_command_us = self.sent.first().map(|s| s.sent_us);
         report
+    }
+
+    /// Runs the capture of `ctx` (the object on the plate, the jaw at `jaw_now`) and
+    /// checks that it ends at s0's pose.
+    fn capture(
+        &mut self,
+        ctx: &PlanContext,
+        jaw_now: f64,
+        observe: &mut dyn FnMut(Event),
+    ) -> Result<StepReport, Failure> {
+        let started = Instant::now();
+        let b = &ctx.plan[0];
+        observe(Event::CaptureStarted(b.id));
+        let fail = |cmd: Option<&Command>, fault: Fault| Failure {
+            step: CAPTURE_STEP as usize,
+            completed_steps: 0,
+            schedule_seq: cmd.map(|c| c.schedule_seq),
+            phase: cmd.map(|c| c.phase),
+            fault,
+        };
+        let mut last_ack = None;
+        for sc in capture_commands(b, jaw_now, &ctx.gripper) {
+            let cmd = sc.to_wire(self.session, 0);
+            match self.exchange(cmd) {
+                Waited::Done(ack) => last_ack = Some(ack),
+                Waited::Failed(f) => return Err(fail(Some(&cmd), f)),
+            }
+        }
+        let checked = Self::check_pose(ctx, last_ack, b).map_err(|f| fail(None, f))?;
+        Ok(StepReport {
+            step: CAPTURE_STEP as usize,
+            from: NO_CONFIG,
+            to: b.id,
+            pose: checked.map(|(p, _)| p.into()),
+            pose_error: checked.map(|(_, e)| e),
+            elapsed_ms: started.elapsed().as_secs_f64() * 1e3,
+        })
     }
 
     fn run_inner(
@@ -692,10 +810,18 @@ impl<C: Controller> Executor<C> {
         let state = self
             .wait_first_state()
             .map_err(|f| fail(completed + 1, completed, None, f))?;
-        let place = self
+        let mut last_pose = None;
+        if ctx.capture && completed == 0 {
+            // The object lies on the plate: capture it with s0 instead of placing it.
+            Self::capture_check(&state).map_err(|f| fail(0, 0, None, f))?;
+            let step_report = self.capture(ctx, state.jaw, observe)?;
+            last_pose = step_report.pose.zip(step_report.pose_error);
+            observe(Event::Captured(&step_report));
+            report.capture = Some(step_report);
+        } else if self
             .start_check(ctx, &state, completed)
-            .map_err(|f| fail(completed + 1, completed, None, f))?;
-        if place {
+            .map_err(|f| fail(completed + 1, completed, None, f))?
+        {
             let here = &ctx.plan[completed];
             let cmd = place_command(here, self.session, 0);
             match self.exchange(cmd) {
@@ -703,7 +829,6 @@ impl<C: Controller> Executor<C> {
                 Waited::Failed(f) => return Err(fail(completed + 1, completed, Some(&cmd), f)),
             }
         }
-        let mut last_pose = None;
         for step in completed + 1..=total {
             let started = Instant::now();
             let (a, b) = (&ctx.plan[step - 1], &ctx.plan[step]);
@@ -729,32 +854,12 @@ impl<C: Controller> Executor<C> {
                 pose_error: None,
                 elapsed_ms: 0.0,
             };
-            if let Some(ack) = last_ack.filter(|a| a.flags & flags::POSE_KNOWN != 0) {
-                let actual = Pose {
-                    base_face: ack.base_face,
-                    x: ack.x,
-                    y: ack.y,
-                    theta: ack.theta,
-                };
-                let expected = pose::of_step(b);
-                let error = ctx.model.pose_error(&actual, &expected);
-                // A NaN error (a corrupt pose) must fail too.
-                if error.is_nan() || error > ctx.model.pose_tolerance() {
-                    return Err(fail(
-                        step,
-                        step - 1,
-                        None,
-                        Fault::PoseMismatch {
-                            expected: expected.into(),
-                            actual: actual.into(),
-                            error,
-                            tolerance: ctx.model.pose_tolerance(),
-                        },
-                    ));
-                }
+            let checked =
+                Self::check_pose(ctx, last_ack, b).map_err(|f| fail(step, step - 1, None, f))?;
+            if let Some((actual, error)) = checked {
                 step_report.pose = Some(actual.into());
                 step_report.pose_error = Some(error);
-                last_pose = Some((actual, error));
+                last_pose = Some((actual.into(), error));
             }
             step_report.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
             report.completed_steps = step;
@@ -762,7 +867,7 @@ impl<C: Controller> Executor<C> {
             report.steps.push(step_report);
         }
         if let Some((p, e)) = last_pose {
-            report.final_pose = Some(p.into());
+            report.final_pose = Some(p);
             report.final_pose_error = Some(e);
         } else if let Some(s) = self.last_state.filter(|s| s.has(flags::POSE_KNOWN)) {
             // A zero-step plan (or resumed at the end): report what the controller holds.
@@ -793,6 +898,10 @@ pub struct RunRecord {
     pub path: Vec<u32>,
     /// Hash of the graph the plan came from.
     pub graph_hash: u64,
+    /// Whether the plan starts by capturing the object from the plate (redone on a resume
+    /// while no step is complete).
+    #[serde(default)]
+    pub capture: bool,
     /// Steps completed.
     pub completed_steps: usize,
     /// "running", "succeeded" or "failed".

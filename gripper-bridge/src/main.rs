@@ -9,12 +9,13 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use cli_contract::errln;
 use cli_contract::exit::{Exit, Failure};
+use cli_contract::pose::{PoseArg, Widths};
 use gripper_bridge::run::{event_line, Progress, RunError, RunOptions, RunOutcome, Start};
 use gripper_bridge::schedule::build_schedule;
 use gripper_bridge::sim_process::{serve, SimProcessOptions, SimSignals};
 use gripper_bridge::transport::DEFAULT_CONTROLLER;
 use gripper_sim::geometry::ObjectModel;
-use gripper_sim::sim::{SimOptions, World};
+use gripper_sim::sim::{SimMotion, SimOptions, World};
 use gripper_sim::simcore::{FaultPlan, SimCore};
 use planner_core::graph_file::Graph;
 use planner_core::search::Searcher;
@@ -85,14 +86,46 @@ struct SimArgs {
     /// Milliseconds between state reports (the heartbeat).
     #[arg(long, value_name = "MS", default_value_t = 10)]
     state_period_ms: u64,
+    /// Start with the object lying on the plate at this pose, no pin set and the jaw
+    /// open: base face, x and y of its centroid (mm), θ (radians). Without it the
+    /// simulator holds no object until a run places one.
+    #[arg(long, value_name = "BASE,X,Y,THETA", allow_hyphen_values = true)]
+    object_pose: Option<PoseArg>,
 }
 
 /// Arguments of `gripper-bridge run`.
 #[derive(Args, Debug)]
 struct RunArgs {
-    /// Start configuration id.
-    #[arg(long, value_name = "ID", required_unless_present = "resume")]
+    /// Start configuration id (the controller holds the object there).
+    #[arg(
+        long,
+        value_name = "ID",
+        required_unless_present_any = ["resume", "from_pose"],
+        conflicts_with = "from_pose"
+    )]
     from: Option<u32>,
+    /// Start from the object lying on the plate at this observed pose, no pin set: the
+    /// plan begins with the capture by a configuration whose inescapable region holds the
+    /// whole uncertainty box.
+    #[arg(
+        long,
+        value_name = "BASE,X,Y,THETA",
+        allow_hyphen_values = true,
+        conflicts_with_all = ["resume", "resume_from", "place"]
+    )]
+    from_pose: Option<PoseArg>,
+    /// The observed pose's uncertainty: half-widths in x and y (mm) and θ (radians).
+    #[arg(
+        long,
+        value_name = "DX,DY,DTHETA",
+        requires = "from_pose",
+        default_value = "0,0,0"
+    )]
+    uncertainty: Widths,
+    /// Among the plans with the fewest steps, ask for one whose least margin is the
+    /// largest.
+    #[arg(long)]
+    robust: bool,
     /// Goal configuration id.
     #[arg(long, value_name = "ID", required_unless_present = "resume")]
     to: Option<u32>,
@@ -254,7 +287,19 @@ fn sim(a: SimArgs) -> Result<()> {
         )),
         None => None,
     };
-    let world = World::new(model, gripper, opts);
+    let mut world = World::new(model, gripper, opts);
+    if let Some(PoseArg(pose)) = a.object_pose {
+        // Lying on the plate under the open jaw, no pin out: the simulator checks that
+        // the pose is on a face of the object and clear of the plates.
+        let jaw = world.jaw();
+        world
+            .execute(&SimMotion::Place {
+                pose,
+                jaw,
+                pins: Vec::new(),
+            })
+            .map_err(|f| anyhow::anyhow!("--object-pose: {}", f.message))?;
+    }
     let core = SimCore::new(world, faults, log, a.time_scale);
     let signals = SimSignals::default();
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -291,14 +336,18 @@ fn sim(a: SimArgs) -> Result<()> {
 /// failed (the outcome says why), 2 or 3 when it could not start (docs/api.md).
 fn run(a: RunArgs) -> Result<Exit> {
     quiet_ipc_logs();
-    let start = match (&a.resume, a.from, a.to) {
-        (Some(p), _, _) => Start::Resume(p.clone()),
-        (None, Some(from), Some(to)) => Start::Plan {
+    let start = match (&a.resume, a.from, a.from_pose, a.to) {
+        (Some(p), _, _, _) => Start::Resume(p.clone()),
+        (None, Some(from), None, Some(to)) => Start::Plan {
             from,
             to,
             completed: a.resume_from.unwrap_or(0),
         },
-        _ => bail!("--from and --to are required"),
+        (None, None, Some(PoseArg(pose)), Some(to)) => Start::Capture {
+            observed: a.uncertainty.around(pose),
+            to,
+        },
+        _ => bail!("--to and one of --from or --from-pose are required"),
     };
     let opts = RunOptions {
         service: a.service.clone(),
@@ -306,6 +355,7 @@ fn run(a: RunArgs) -> Result<Exit> {
         graph: a.graph.clone(),
         state_file: a.state_file.clone(),
         place: a.place,
+        robust: a.robust,
         ack_timeout: Duration::from_millis(a.ack_timeout_ms),
         heartbeat_timeout: Duration::from_millis(a.heartbeat_timeout_ms),
         connect_timeout: Duration::from_millis(a.connect_timeout_ms),
@@ -339,11 +389,38 @@ fn print_outcome(a: &RunArgs, outcome: &RunOutcome) -> Result<()> {
     let RunOutcome {
         from,
         to,
+        observed,
         path,
+        margins,
         setup_ms,
         plan_us,
         report,
     } = outcome;
+    // From a configuration its own margin is +∞ (nothing to capture): not shown.
+    let shown: &[f64] = match (observed, margins.split_first()) {
+        (None, Some((_, rest))) => rest,
+        _ => margins,
+    };
+    let robustness = shown.iter().copied().fold(f64::INFINITY, f64::min);
+    if let Some(b) = observed {
+        errln!(
+            "capture by configuration {from} of the box ({}, {}, {}, {}) ± ({}, {}, {}): margin {:.4}",
+            b.pose.base_face,
+            b.pose.x,
+            b.pose.y,
+            b.pose.theta,
+            b.dx,
+            b.dy,
+            b.dtheta,
+            margins.first().copied().unwrap_or(f64::NAN)
+        );
+    }
+    if robustness.is_finite() {
+        errln!(
+            "robustness {robustness:.4} (least margin{})",
+            if a.robust { ", robust plan" } else { "" }
+        );
+    }
     match &report.failure {
         None => match report.final_pose {
             Some(p) => errln!(
@@ -360,8 +437,12 @@ fn print_outcome(a: &RunArgs, outcome: &RunOutcome) -> Result<()> {
         },
         Some(f) => {
             errln!(
-                "FAILED at step {} of {}{}: {}",
-                f.step,
+                "FAILED at {} of {}{}: {}",
+                if f.step == 0 {
+                    "the capture".to_string()
+                } else {
+                    format!("step {}", f.step)
+                },
                 report.total_steps,
                 f.schedule_seq
                     .filter(|s| *s != u32::MAX)
@@ -377,17 +458,31 @@ fn print_outcome(a: &RunArgs, outcome: &RunOutcome) -> Result<()> {
         }
     }
     if a.json {
-        let out = json!({
+        let mut out = json!({
             "status": "ok",
             "outcome": if report.failure.is_none() { "succeeded" } else { "failed" },
             "from": from,
             "to": to,
             "path": path,
+            "margins": shown,
+            "robustness": if robustness.is_finite() { json!(robustness) } else { json!(null) },
+            "robust": a.robust,
             "setup_ms": setup_ms,
             "plan_request_us": plan_us,
             "request_to_first_command_us": report.first_command_us,
             "report": report,
         });
+        if let (Some(b), Some(map)) = (observed, out.as_object_mut()) {
+            map.insert(
+                "pose".into(),
+                json!(cli_contract::doc::PoseDoc::from(&b.pose)),
+            );
+            map.insert(
+                "uncertainty".into(),
+                json!({"x": b.dx, "y": b.dy, "theta": b.dtheta}),
+            );
+            map.insert("capture".into(), json!(from));
+        }
         cli_contract::out::json(out);
     }
     Ok(())

@@ -5,6 +5,11 @@
 //! the gripper), connect to the controller and wait for its first state report, ask for
 //! the plan (or read it back from a state file to resume), execute it with the
 //! [`Executor`], and record progress after every step when asked to.
+//!
+//! A plan may start from a configuration (the object held there) or from an observed
+//! pose box (the object lying on the plate, no pin set): the server then picks a
+//! configuration that captures the whole box, and the run captures the object with it
+//! before the plan's first step.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -12,7 +17,7 @@ use std::time::{Duration, Instant};
 use gripper_sim::geometry::ObjectModel;
 use planner_core::graph_file::Graph;
 use planner_server::client::{ClientError, PlannerClient};
-use schemas::ipc::Goal;
+use schemas::ipc::{Goal, PoseBox, Start as WireStart};
 use thiserror::Error;
 
 use crate::bridge::{Event, ExecOptions, Executor, PlanContext, RunRecord, RunReport};
@@ -31,6 +36,14 @@ pub enum Start {
         /// Steps already done (0 for a fresh run).
         completed: usize,
     },
+    /// A new plan from an object lying on the plate somewhere in `observed`: captured
+    /// first by a configuration whose inescapable region holds the whole box.
+    Capture {
+        /// The observed pose and its uncertainty.
+        observed: PoseBox,
+        /// Goal configuration id.
+        to: u32,
+    },
     /// The plan and progress recorded in a state file.
     Resume(PathBuf),
 }
@@ -47,8 +60,12 @@ pub struct RunOptions {
     /// Where to record progress (a resumed run records into the file it resumed from
     /// unless this says otherwise).
     pub state_file: Option<PathBuf>,
-    /// Place the object at the start even if the simulated controller holds it.
+    /// Place the object at the start even if the simulated controller holds it (not
+    /// for a capture: the object lies where it lies).
     pub place: bool,
+    /// Among the plans with the fewest steps, ask for one whose least margin is the
+    /// largest.
+    pub robust: bool,
     /// Added to every command's deadline.
     pub ack_timeout: Duration,
     /// Without a state report for this long the controller counts as lost.
@@ -60,12 +77,18 @@ pub struct RunOptions {
 /// A finished run (succeeded or failed: see [`RunReport::failure`]).
 #[derive(Debug)]
 pub struct RunOutcome {
-    /// Start configuration.
+    /// Start configuration (the capturing one for a plan from an observed box).
     pub from: u32,
     /// Goal configuration.
     pub to: u32,
+    /// The observed box, for a plan that started with a capture.
+    pub observed: Option<PoseBox>,
     /// The plan's configuration ids.
     pub path: Vec<u32>,
+    /// One margin per configuration of `path`, as the server reports them (`model.md`,
+    /// "Capture and robustness"): the box's for the capture (+∞ from a configuration),
+    /// then each step's. Empty for a resumed run.
+    pub margins: Vec<f64>,
     /// Milliseconds spent connecting before the plan request.
     pub setup_ms: f64,
     /// Microseconds of the plan request.
@@ -87,9 +110,9 @@ pub enum RunError {
         source: ClientError,
     },
     /// The planner found no plan.
-    #[error("no plan from {from} to {to}")]
+    #[error("no plan from {} to {to}", start_name(*from))]
     NoPlan {
-        /// Start.
+        /// Start ([`crate::schedule::NO_CONFIG`] for an observed box).
         from: u32,
         /// Goal.
         to: u32,
@@ -126,6 +149,14 @@ pub enum RunError {
     },
 }
 
+fn start_name(from: u32) -> String {
+    if from == crate::schedule::NO_CONFIG {
+        "the observed pose".into()
+    } else {
+        from.to_string()
+    }
+}
+
 /// Progress of a run, as it happens.
 pub enum Progress<'a> {
     /// The plan is known and execution starts after `completed` steps.
@@ -150,7 +181,7 @@ pub fn run(
             path: p.clone(),
             reason: e.to_string(),
         })?),
-        Start::Plan { .. } => None,
+        Start::Plan { .. } | Start::Capture { .. } => None,
     };
     let setup_start = Instant::now();
     let planner_err = |source: ClientError| RunError::Planner {
@@ -203,7 +234,7 @@ pub fn run(
 
     // The reference instant: the plan request.
     let t0 = Instant::now();
-    let (from, to, plan, completed) = match (&record, start) {
+    let (from, to, plan, completed, capture) = match (&record, start) {
         (Some(r), _) => {
             if r.graph_hash != info.graph_hash {
                 return Err(RunError::Graph(format!(
@@ -216,7 +247,7 @@ pub fn run(
                 .iter()
                 .map(|&id| client.describe(id).map_err(planner_err))
                 .collect::<Result<Vec<_>, _>>()?;
-            (r.from, r.to, steps, r.completed_steps)
+            (r.from, r.to, steps, r.completed_steps, r.capture)
         }
         (
             None,
@@ -227,15 +258,44 @@ pub fn run(
             },
         ) => {
             let reply = client
-                .plan(from, Goal::Config(to), None)
+                .plan_from(WireStart::Config(from), Goal::Config(to), None, opts.robust)
                 .map_err(|source| RunError::NoPlan { from, to, source })?;
-            (from, to, reply.configs, completed)
+            (from, to, reply.configs, completed, false)
+        }
+        (None, &Start::Capture { observed, to }) => {
+            let reply = client
+                .plan_from(
+                    WireStart::Observed(observed),
+                    Goal::Config(to),
+                    None,
+                    opts.robust,
+                )
+                .map_err(|source| RunError::NoPlan {
+                    from: crate::schedule::NO_CONFIG,
+                    to,
+                    source,
+                })?;
+            let from = reply
+                .configs
+                .first()
+                .map(|s| s.id)
+                .ok_or_else(|| planner_err(ClientError::BadReply("an empty plan".into())))?;
+            (from, to, reply.configs, 0, true)
         }
         (None, Start::Resume(_)) => unreachable!("a resume has its record"),
     };
     let plan_us = t0.elapsed().as_secs_f64() * 1e6;
     let path: Vec<u32> = plan.iter().map(|s| s.id).collect();
-    let ctx = PlanContext::new(plan, gripper, model);
+    let margins: Vec<f64> = if record.is_some() {
+        Vec::new()
+    } else {
+        plan.iter().map(|s| s.margin).collect()
+    };
+    let ctx = if capture {
+        PlanContext::with_capture(plan, gripper, model)
+    } else {
+        PlanContext::new(plan, gripper, model)
+    };
     if completed > ctx.steps() {
         return Err(RunError::ResumeBeyondPlan {
             completed,
@@ -247,6 +307,7 @@ pub fn run(
         to,
         path: path.clone(),
         graph_hash: info.graph_hash,
+        capture,
         completed_steps: completed,
         status: "running".into(),
         failed_step: None,
@@ -255,7 +316,7 @@ pub fn run(
     // A resumed run keeps recording into the file it resumed from, unless told otherwise.
     let state_file = opts.state_file.clone().or_else(|| match start {
         Start::Resume(p) => Some(p.clone()),
-        Start::Plan { .. } => None,
+        Start::Plan { .. } | Start::Capture { .. } => None,
     });
     let write_record = |rec: &RunRecord| -> Result<(), RunError> {
         match &state_file {
@@ -295,10 +356,16 @@ pub fn run(
     if let Some(e) = record_error {
         return Err(e);
     }
+    let observed = match start {
+        Start::Capture { observed, .. } => Some(*observed),
+        _ => None,
+    };
     Ok(RunOutcome {
         from,
         to,
+        observed,
         path,
+        margins,
         setup_ms,
         plan_us,
         report,
@@ -309,6 +376,16 @@ pub fn run(
 pub fn event_line(e: &Event, total: usize) -> String {
     match e {
         Event::Placed(id) => format!("  placed the object at configuration {id}"),
+        Event::CaptureStarted(id) => {
+            format!("  capture by configuration {id}: jaw open, pins out, jaw closing ...")
+        }
+        Event::Captured(s) => match s.pose_error {
+            Some(err) => format!(
+                "  capture: done in {:.1} ms, the object at configuration {}'s pose (error {err:.2e})",
+                s.elapsed_ms, s.to
+            ),
+            None => format!("  capture: done (pose not reported)"),
+        },
         Event::StepStarted { step, from, to, .. } => {
             format!("  step {step}/{total}: {from} -> {to} ...")
         }

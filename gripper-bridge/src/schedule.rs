@@ -177,6 +177,95 @@ pub fn place_command(s: &PlanStep, session: u64, seq: u64) -> Command {
     c
 }
 
+/// The step number of the capture's commands: they come before step 1 of the plan.
+pub const CAPTURE_STEP: u32 = 0;
+
+/// The configuration id the capture's commands name as their source: the object lies on
+/// the plate, held by no configuration.
+pub const NO_CONFIG: u32 = u32::MAX;
+
+/// The commands that capture an object lying on the plate with no pin set, in a box that
+/// configuration `b` captures (`model.md`, "Capture and robustness"): jaw up to at least
+/// δ'(b) (from `jaw_now`, where the controller reports it), b's pins out, jaw down to δ'(b)
+/// at jaw speed, then to δ0(b) at approach speed. Four commands of step
+/// [`CAPTURE_STEP`], outside the plan's numbering ([`NO_SCHEDULE_SEQ`]), so that the
+/// plan's commands keep their schedule numbers whether it starts with a capture or not;
+/// times count from the capture's start, and a zero-length move is kept (duration 0) so
+/// that a capture is always the same four commands.
+pub fn capture_commands(b: &PlanStep, jaw_now: f64, gripper: &Gripper) -> Vec<ScheduledCommand> {
+    let h = gripper.height_step;
+    let hi = jaw_now.max(b.jaw_usable);
+    let extend: Vec<PinMove> = b
+        .pins
+        .iter()
+        .map(|&[q, r, k]| PinMove {
+            q,
+            r,
+            from: 0,
+            to: k,
+        })
+        .collect();
+    let pin_time = extend
+        .iter()
+        .map(|p| p.to as f64 * h / gripper.pin_speed)
+        .fold(0.0, f64::max);
+    let phases = [
+        (
+            Phase::Open,
+            Motion::Jaw {
+                from: jaw_now,
+                to: hi,
+            },
+            gripper.jaw_speed,
+        ),
+        (
+            Phase::Extend,
+            Motion::Pins { pins: extend },
+            gripper.pin_speed,
+        ),
+        (
+            Phase::Close,
+            Motion::Jaw {
+                from: hi,
+                to: b.jaw_usable,
+            },
+            gripper.jaw_speed,
+        ),
+        (
+            Phase::Approach,
+            Motion::Jaw {
+                from: b.jaw_usable,
+                to: b.jaw,
+            },
+            gripper.approach_speed,
+        ),
+    ];
+    let mut t = 0.0;
+    phases
+        .into_iter()
+        .map(|(phase, motion, speed)| {
+            let duration = match &motion {
+                Motion::Jaw { from, to } => (from - to).abs() / speed,
+                Motion::Pins { .. } => pin_time,
+            };
+            let c = ScheduledCommand {
+                seq: NO_SCHEDULE_SEQ,
+                step: CAPTURE_STEP,
+                from_config: NO_CONFIG,
+                to_config: b.id,
+                phase,
+                phase_number: phase.number(),
+                motion,
+                speed,
+                time_from_start: t,
+                duration,
+            };
+            t += duration;
+            c
+        })
+        .collect()
+}
+
 /// A plan's schedule.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Schedule {
@@ -373,5 +462,57 @@ mod tests {
             Ok(CommandKind::Jaw)
         );
         assert_eq!(place_command(&a, 77, 1).validate(), Ok(CommandKind::Place));
+    }
+
+    #[test]
+    fn a_capture_opens_to_at_least_the_usable_jaw_then_extends_closes_and_approaches() {
+        let g = Gripper::bundled();
+        let b = step(8, 28.0, 36.0, [[0, 1, 3], [2, 0, 4], [1, 2, 2]]);
+        // From a jaw below δ'(b): up to δ'(b), and the close segment is zero.
+        let low = capture_commands(&b, 30.0, &g);
+        let phases: Vec<Phase> = low.iter().map(|c| c.phase).collect();
+        assert_eq!(
+            phases,
+            [Phase::Open, Phase::Extend, Phase::Close, Phase::Approach]
+        );
+        assert_eq!(
+            low[0].motion,
+            Motion::Jaw {
+                from: 30.0,
+                to: 36.0
+            }
+        );
+        assert!((low[0].duration - 6.0 / g.jaw_speed).abs() < 1e-12);
+        // The longest pin travel, 4 steps.
+        assert!((low[1].duration - 4.0 * g.height_step / g.pin_speed).abs() < 1e-12);
+        assert_eq!(low[2].duration, 0.0);
+        assert_eq!(
+            low[3].motion,
+            Motion::Jaw {
+                from: 36.0,
+                to: 28.0
+            }
+        );
+        assert_eq!(low[3].speed, g.approach_speed);
+        // From the open gripper: no opening, the pins go out high, the jaw comes down.
+        let high = capture_commands(&b, g.jaw_max, &g);
+        assert_eq!(high[0].duration, 0.0);
+        assert_eq!(
+            high[2].motion,
+            Motion::Jaw {
+                from: g.jaw_max,
+                to: 36.0
+            }
+        );
+        for c in low.iter().chain(&high) {
+            assert_eq!(
+                (c.seq, c.step, c.to_config),
+                (NO_SCHEDULE_SEQ, CAPTURE_STEP, 8)
+            );
+            assert!(c.to_wire(5, 1).validate().is_ok(), "{c:?}");
+        }
+        for w in high.windows(2) {
+            assert!((w[0].time_from_start + w[0].duration - w[1].time_from_start).abs() < 1e-12);
+        }
     }
 }

@@ -4,6 +4,8 @@
 //! * §3's claim, checked by the quasi-static simulation alone: from poses inside ICS(b),
 //!   closing the jaw ends at b's pose; from poses outside it, or with the jaw opened above
 //!   δ*(b), it does not always.
+//! * A capture from any true pose inside an observed box that a configuration captures
+//!   ends at its pose; from poses outside every capture's inescapable region not always.
 //! * Every sampled edge, and multi-step plans, execute to the planned poses.
 //! * The executor's fault handling against injected faults (the same rules the
 //!   three-process tests in `tests/tests/bridge.rs` check across processes).
@@ -21,6 +23,7 @@ use gripper_bridge::schedule::COMMANDS_PER_STEP;
 use gripper_sim::geometry::{ObjectModel, POSE_TOLERANCE};
 use gripper_sim::sim::{SimMotion, SimOptions, World};
 use gripper_sim::simcore::{FaultPlan, InjectedFault, SimCore};
+use planner_core::capture::{CaptureIndex, PoseBox};
 use planner_core::graph_file::{write_graph_with, Graph, GraphData, WriteOptions};
 use planner_core::pipeline::{build, Built, EdgeMethod, Quiet};
 use planner_core::pose;
@@ -573,4 +576,219 @@ fn the_controller_refuses_a_pin_into_the_bottom_plate() {
         pins.len() == 1 && (pins[0].2 - held).abs() < 1e-12,
         "the refused command moved a pin: {pins:?}"
     );
+}
+
+/// The object lying on the plate at `pose` (jaw open, no pin out), on a local simulator.
+fn lying_at(g: &Gripper, pose: Pose, log: &SharedLog) -> LocalController {
+    let mut w = world(g);
+    let jaw = w.jaw();
+    w.execute(&SimMotion::Place {
+        pose,
+        jaw,
+        pins: Vec::new(),
+    })
+    .expect("the object lies free on the plate");
+    LocalController::new(SimCore::new(
+        w,
+        FaultPlan::default(),
+        Some(Box::new(log.clone())),
+        0.0,
+    ))
+}
+
+/// The eight corners of a box, then `n` poses drawn uniformly inside it.
+fn box_poses(rng: &mut StdRng, b: &PoseBox, n: usize) -> Vec<Pose> {
+    let c = b.pose();
+    let mut out = Vec::with_capacity(8 + n);
+    for k in 0..8 {
+        let s = |bit: usize| if k & bit == 0 { -1.0 } else { 1.0 };
+        out.push(Pose {
+            x: c.x + s(1) * b.dx(),
+            y: c.y + s(2) * b.dy(),
+            theta: c.theta + s(4) * b.dtheta(),
+            ..c
+        });
+    }
+    let span = |w: f64, rng: &mut StdRng| if w > 0.0 { rng.gen_range(-w..=w) } else { 0.0 };
+    for _ in 0..n {
+        out.push(Pose {
+            x: c.x + span(b.dx(), rng),
+            y: c.y + span(b.dy(), rng),
+            theta: c.theta + span(b.dtheta(), rng),
+            ..c
+        });
+    }
+    out
+}
+
+/// Runs the capture-only plan `[c]` on the object lying at `pose`: whether it ended at
+/// c's pose, and the report.
+fn capture_from(c: &PlanStep, pose: Pose) -> RunReport {
+    let f = fixture();
+    let log = SharedLog::default();
+    let ctx = PlanContext::with_capture(vec![*c], f.gripper.clone(), model());
+    let mut ex = Executor::new(lying_at(&f.gripper, pose, &log), quick(), Instant::now());
+    ex.run(&ctx, 0, &mut |_| {})
+}
+
+/// §3's promise for a cell, executed: for boxes of several sizes around sampled poses,
+/// the widest capture brings the object to its configuration's pose from every true pose
+/// in the box — its corners included — and from poses outside the ICS of every
+/// configuration that captures the box, it does not always.
+#[test]
+fn a_capture_from_any_true_pose_in_the_box_ends_at_the_configurations_pose() {
+    let f = fixture();
+    let index = CaptureIndex::new(&f.graph).expect("index the default graph");
+    let m = model();
+    let mut rng = StdRng::seed_from_u64(314);
+    let sizes = [
+        (0.0, 0.0),
+        (0.1, 0.005),
+        (0.3, 0.01),
+        (0.6, 0.02),
+        (1.0, 0.03),
+    ];
+    let (mut boxes, mut inside, mut outside, mut outside_ok) = (0, 0, 0, 0);
+    let mut sent_per_capture = None;
+    let mut attempts = 0;
+    while boxes < 25 {
+        attempts += 1;
+        assert!(attempts < 20_000, "too few capturable boxes");
+        let (d, dt) = sizes[boxes % sizes.len()];
+        // A box around a configuration's pose, shifted by up to its own size: the box
+        // need not be centred on any configuration.
+        let near = &f.steps[rng.gen_range(0..f.steps.len())];
+        let centre = Pose {
+            base_face: near.base_face,
+            x: near.x + rng.gen_range(-0.5..=0.5),
+            y: near.y + rng.gen_range(-0.5..=0.5),
+            theta: near.theta + rng.gen_range(-0.02..=0.02),
+        };
+        let observed = PoseBox::new(centre, d, d, dt).expect("a valid box");
+        let captures = index.captures(&observed);
+        // The widest capture, clear of the boundary by more than the simulator's own
+        // tolerance (a margin of 1e-12 is a capture on paper, a coin toss in floats).
+        let Some(best) = captures.first().filter(|c| c.margin > 1e-6 * m.size()) else {
+            continue;
+        };
+        boxes += 1;
+        let c = &f.steps[best.id as usize];
+        for pose in box_poses(&mut rng, &observed, 8) {
+            inside += 1;
+            let rep = capture_from(c, pose);
+            assert!(
+                rep.failure.is_none(),
+                "box {observed:?}, capture {} (margin {}): from {pose:?}: {:?}",
+                c.id,
+                best.margin,
+                rep.failure
+            );
+            let cap = rep.capture.as_ref().expect("the capture's report");
+            assert!(cap.pose_error.is_some_and(|e| e <= m.pose_tolerance()));
+            // Four commands, outside the plan's numbering.
+            sent_per_capture.get_or_insert(rep.sent.len());
+            assert!(rep
+                .sent
+                .iter()
+                .all(|s| s.step == 0 && s.schedule_seq == u32::MAX));
+        }
+        // Outside: poses near the capture's own pose that no capture of the box holds.
+        let mut n = 0;
+        for _ in 0..400 {
+            if n >= 4 {
+                break;
+            }
+            let pose = sample_near(&mut rng, c, 3.0, 0.2);
+            let in_some = captures
+                .iter()
+                .any(|k| index.margin(&pose, k.id).is_some_and(|v| v >= 0.0));
+            if in_some {
+                continue;
+            }
+            // Only a start the object can lie at: free of the open jaw.
+            let free = world(&f.gripper)
+                .simulate(&SimMotion::Place {
+                    pose,
+                    jaw: f.gripper.jaw_max,
+                    pins: Vec::new(),
+                })
+                .is_ok();
+            if !free {
+                continue;
+            }
+            n += 1;
+            outside += 1;
+            outside_ok += capture_from(c, pose).failure.is_none() as usize;
+        }
+    }
+    eprintln!(
+        "{boxes} boxes: {inside}/{inside} true poses inside reach the capture's pose; \
+         outside every capture's ICS: {outside_ok}/{outside}"
+    );
+    assert_eq!(sent_per_capture, Some(4));
+    assert!(outside >= 50, "too few outside samples: {outside}");
+    assert!(
+        outside_ok < outside,
+        "outside every ICS every capture succeeded"
+    );
+}
+
+/// A capture refuses to start with a pin out, or on a simulator that holds no object;
+/// a plan after the capture runs on with the plan's own numbering.
+#[test]
+fn a_capture_then_a_plan_runs_in_order_and_refuses_bad_starts() {
+    let f = fixture();
+    let plan = plan_of(2, 9);
+    let c = plan[0];
+    let ctx = PlanContext::with_capture(plan.clone(), f.gripper.clone(), model());
+    let log = SharedLog::default();
+    let mut ex = Executor::new(
+        lying_at(&f.gripper, pose::of_step(&c), &log),
+        quick(),
+        Instant::now(),
+    );
+    let rep = ex.run(&ctx, 0, &mut |_| {});
+    assert!(rep.failure.is_none(), "{:?}", rep.failure);
+    assert_eq!(rep.completed_steps, ctx.steps());
+    let sched: Vec<u32> = rep.sent.iter().map(|s| s.schedule_seq).collect();
+    let mut want = vec![u32::MAX; 4];
+    want.extend(0..(ctx.steps() * COMMANDS_PER_STEP) as u32);
+    assert_eq!(sched, want, "no Place; the capture, then the plan");
+    let goal = *plan.last().expect("goal");
+    let fin = rep.final_pose.expect("pose");
+    let p = Pose {
+        base_face: fin.base_face,
+        x: fin.x,
+        y: fin.y,
+        theta: fin.theta,
+    };
+    assert!(model().pose_error(&p, &pose::of_step(&goal)) <= model().pose_tolerance());
+
+    // No object at all.
+    let mut ex = Executor::new(
+        local(&f.gripper, FaultPlan::default(), &log),
+        quick(),
+        Instant::now(),
+    );
+    let rep = ex.run(&ctx, 0, &mut |_| {});
+    let fl = rep.failure.expect("refused");
+    assert!(matches!(fl.fault, Fault::StartState { .. }), "{fl:?}");
+    assert_eq!(fl.step, 0);
+    assert!(rep.sent.is_empty());
+
+    // A pin already out (the object held by a configuration, not lying free).
+    let mut ex = Executor::new(
+        local(&f.gripper, FaultPlan::default(), &log),
+        quick(),
+        Instant::now(),
+    );
+    let placed = ex.run(&context(vec![c]), 0, &mut |_| {});
+    assert!(placed.failure.is_none());
+    let mut ex = Executor::new(ex.into_controller(), quick(), Instant::now());
+    let rep = ex.run(&ctx, 0, &mut |_| {});
+    match rep.failure.map(|f| f.fault) {
+        Some(Fault::StartState { reason }) => assert!(reason.contains("pins are extended")),
+        other => panic!("{other:?}"),
+    }
+    assert!(rep.sent.is_empty());
 }

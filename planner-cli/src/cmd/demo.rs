@@ -262,6 +262,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             graph: Some(graph_path.clone()),
             state_file: None,
             place: true,
+            robust: false,
             ack_timeout: Duration::from_millis(1000),
             heartbeat_timeout: Duration::from_millis(500),
             connect_timeout: Duration::from_secs(5),
