@@ -21,9 +21,10 @@
 //!
 //! One job a file: `svg` writes the document, `format` the numbers, `scene` holds what the
 //! pictures share (the scene, placing a configuration, the top view and its shapes), and
-//! `config`, `ics`, `plan` and `graph` draw one kind of picture each. The ICS region's
+//! `config`, `ics`, `capture`, `plan` and `graph` draw one kind of picture each. The ICS region's
 //! geometry is planner-core's ([`planner_core::region`]).
 
+mod capture;
 mod config;
 mod format;
 mod graph;
@@ -32,6 +33,7 @@ mod plan;
 mod scene;
 mod svg;
 
+pub use capture::capture_svg;
 pub use config::config_svg;
 pub use graph::{graph_svg, GraphSummary};
 pub use ics::{ics_region, ics_svg, DEFAULT_SLICES};

@@ -7,12 +7,18 @@
 //!    `DIR/default.graph`;
 //! 2. start the planner server on it (on a thread of this process, over iceoryx2 as
 //!    `planner serve` would) and wait until it answers;
-//! 3. pick two configurations far apart (the rule is [`planner_core::search::far_pair`]'s)
-//!    and ask the server for the plan;
-//! 4. draw the plan, both ends, the goal's ICS region and the graph into `DIR/*.svg`;
-//! 5. execute the plan through the bridge on the simulated controller (the simulator on a
-//!    thread, as `gripper-bridge sim` would serve it; the bridge's run as
-//!    `gripper-bridge run` does it).
+//! 3. the cell's story: pick two configurations far apart (the rule is
+//!    [`planner_core::search::far_pair`]'s); the object is dropped on the plate near the
+//!    first one's pose and a camera reports it within a box ([`observed_box`]: the widest
+//!    of a few sizes that some configuration captures); ask the server for the
+//!    configurations that capture the box, and for the plain and the robust plan from the
+//!    box to the goal;
+//! 4. draw the capture, the robust plan, both ends, the goal's ICS region and the graph
+//!    into `DIR/*.svg`;
+//! 5. execute through the bridge on the simulated controller, which holds the object at a
+//!    true pose inside the box but away from its centre ([`true_pose`]): capture, then the
+//!    robust plan (the simulator on a thread, as `gripper-bridge sim --object-pose` would
+//!    serve it; the bridge's run as `gripper-bridge run --from-pose --robust` does it).
 //!
 //! The pictures come before the execution so that they exist even when the bridge fails.
 //! The server and the simulator stop on the way out, on success and on failure (their
@@ -32,7 +38,7 @@ use planner_core::graph_file::{write_graph_with_progress, Graph, GraphData, Writ
 use planner_core::mesh::Polyhedron;
 use planner_core::pipeline::{build, EdgeMethod, Progress};
 use planner_core::Gripper;
-use schemas::ipc::Goal;
+use schemas::ipc::{Goal, Pose, PoseBox, Start as WireStart};
 use schemas::ConfigRecord;
 
 use gripper_bridge::run::{event_line, Progress as RunProgress, RunOptions, Start};
@@ -193,29 +199,81 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     times.push(("start server".into(), start.elapsed(), "ready".into()));
     check("the server start")?;
 
-    // 3. The plan.
-    let (from, to, steps) = planner_core::search::far_pair(&graph, args.max_steps)
+    // 3. The cell's story: a dropped object, its observed box, a robust plan from it.
+    let (near, to, steps) = planner_core::search::far_pair(&graph, args.max_steps)
         .context("the graph has no two configurations joined by a plan")?;
     let cap = if steps == args.max_steps {
         " (the --max-steps cap)"
     } else {
         ""
     };
+    let near_rec = *graph
+        .config(near)
+        .with_context(|| format!("configuration {near} missing from the graph"))?;
     outln!(
-        "[3/5] planning {from} → {to}: {steps} steps{cap}, the farthest from the first \
-         configuration of the largest strongly connected component"
+        "[3/5] the object is dropped near configuration {near}'s pose; the goal is {to}, \
+         {steps} steps from there{cap}"
     );
     let start = Instant::now();
-    let reply = client
-        .plan(from, Goal::Config(to), None)
-        .with_context(|| format!("asking the server for a plan {from} → {to}"))?;
+    let (observed, captures) = observed_box(&mut client, &near_rec)?;
+    let capture_time = start.elapsed();
+    let p = observed.pose;
+    outln!(
+        "      the camera sees it at (face {}, x {:.3}, y {:.3}, θ {:.2}°) ± ({} mm, {} mm, \
+         {:.2}°): {} configurations capture that box, the widest with margin {:.4} mm",
+        p.base_face,
+        p.x,
+        p.y,
+        p.theta.to_degrees(),
+        observed.dx,
+        observed.dy,
+        observed.dtheta.to_degrees(),
+        captures.configs.len(),
+        captures.configs.first().map_or(f64::NAN, |c| c.margin)
+    );
+    let start = Instant::now();
+    let ask = |client: &mut PlannerClient, robust: bool| {
+        client
+            .plan_from(
+                WireStart::Observed(observed),
+                Goal::Config(to),
+                None,
+                robust,
+            )
+            .with_context(|| format!("asking the server for a plan from the box to {to}"))
+    };
+    let reply = ask(&mut client, true)?;
     let plan_time = start.elapsed();
+    let plain = ask(&mut client, false)?;
     drop(client);
+    let least = |r: &planner_server::client::PlanReply| {
+        r.configs
+            .iter()
+            .map(|s| s.margin)
+            .fold(f64::INFINITY, f64::min)
+    };
     let path_ids = reply.path();
+    let capture_id = path_ids.first().copied().unwrap_or(near);
+    outln!(
+        "      robust plan: capture by {capture_id}, then {} steps to {to}; least margin {:.4} mm \
+         (a plain shortest plan keeps {:.4} mm)",
+        reply.num_steps(),
+        least(&reply),
+        least(&plain)
+    );
     times.push((
-        "plan (server round trip)".into(),
+        "captures (server round trip)".into(),
+        capture_time,
+        format!("{} configurations", captures.configs.len()),
+    ));
+    times.push((
+        "robust plan (server round trip)".into(),
         plan_time,
-        format!("{} steps", reply.num_steps()),
+        format!(
+            "{} steps after the capture, robustness {:.4} mm",
+            reply.num_steps(),
+            least(&reply)
+        ),
     ));
     let path: Vec<(u32, ConfigRecord)> = path_ids
         .iter()
@@ -231,7 +289,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     // 4. The pictures.
     outln!("[4/5] drawing");
     let start = Instant::now();
-    let pictures = draw(&graph, &path, dir)?;
+    let captured = reply.configs.first().map(|s| s.margin).unwrap_or(f64::NAN);
+    let pictures = draw(&graph, &path, (&observed, captured), dir)?;
     times.push((
         "render pictures".into(),
         start.elapsed(),
@@ -243,7 +302,14 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     if args.no_execute {
         outln!("[5/5] execution skipped (--no-execute)");
     } else {
-        outln!("[5/5] executing the plan through the bridge on the simulated controller");
+        let truth = true_pose(&observed);
+        outln!(
+            "[5/5] executing on the simulated controller, the object truly at (x {:.3}, y {:.3}, \
+             θ {:.2}°), inside the box but off its centre: capture, then the robust plan",
+            truth.x,
+            truth.y,
+            truth.theta.to_degrees()
+        );
         let start = Instant::now();
         let controller = format!("{service}/controller");
         let sim = services::simulator(
@@ -251,6 +317,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             controller.clone(),
             args.time_scale,
             dir.join("simulator.log"),
+            Some(truth),
         )?;
         for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
             signal_hook::flag::register(sig, sim.stop_flag())
@@ -261,33 +328,35 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             controller,
             graph: Some(graph_path.clone()),
             state_file: None,
-            place: true,
-            robust: false,
+            place: false,
+            robust: true,
             ack_timeout: Duration::from_millis(1000),
             heartbeat_timeout: Duration::from_millis(500),
             connect_timeout: Duration::from_secs(5),
         };
         let total = reply.num_steps();
-        let outcome = gripper_bridge::run::run(
-            &Start::Plan {
-                from,
-                to,
-                completed: 0,
-            },
-            &opts,
-            &mut |p| {
-                if let RunProgress::Event(e) = p {
-                    outln!("{}", event_line(e, total));
-                }
-            },
-        )
+        let outcome = gripper_bridge::run::run(&Start::Capture { observed, to }, &opts, &mut |p| {
+            if let RunProgress::Event(e) = p {
+                outln!("{}", event_line(e, total));
+            }
+        })
         .context("the bridge could not run the plan")?;
         sim.stop()?;
         check("the execution")?;
+        if outcome.path != path_ids {
+            bail!(
+                "the bridge ran {:?}, not the plan the demo asked for {path_ids:?}",
+                outcome.path
+            );
+        }
         if let Some(f) = &outcome.report.failure {
             bail!(
-                "the run failed at step {} of {}: {}; see the simulator's log {}",
-                f.step,
+                "the run failed at {} of {}: {}; see the simulator's log {}",
+                if f.step == 0 {
+                    "the capture".to_string()
+                } else {
+                    format!("step {}", f.step)
+                },
                 total,
                 f.fault,
                 dir.join("simulator.log").display()
@@ -303,7 +372,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         times.push((
             "execute (bridge + simulator)".into(),
             start.elapsed(),
-            format!("{total} steps, success"),
+            format!("capture + {total} steps, success"),
         ));
     }
     server.stop()?;
@@ -335,8 +404,64 @@ fn duration(t: Duration) -> String {
     }
 }
 
-/// Draws the demo's pictures into `dir`: (what, path) of each.
-fn draw(graph: &Graph, path: &[(u32, ConfigRecord)], dir: &Path) -> Result<Vec<(String, PathBuf)>> {
+/// Box sizes the demo tries, widest first: half-widths in x and y (mm) and θ (radians).
+const BOX_SIZES: [(f64, f64); 5] = [
+    (0.5, 0.02),
+    (0.3, 0.01),
+    (0.2, 0.005),
+    (0.1, 0.002),
+    (0.0, 0.0),
+];
+
+/// Where the camera sees the object dropped near `near`'s pose: off that pose by a fifth
+/// of a millimetre and a tenth of a degree (the drop is not exact), within the widest box
+/// of [`BOX_SIZES`] that some configuration captures; the box and its captures.
+fn observed_box(
+    client: &mut PlannerClient,
+    near: &ConfigRecord,
+) -> Result<(PoseBox, planner_server::client::PlanReply)> {
+    let centre = Pose {
+        base_face: near.base_face,
+        x: near.x + 0.15,
+        y: near.y - 0.1,
+        theta: near.theta + 0.1f64.to_radians(),
+    };
+    for (d, dt) in BOX_SIZES {
+        let observed = PoseBox {
+            pose: centre,
+            dx: d,
+            dy: d,
+            dtheta: dt,
+        };
+        let captures = client
+            .captures(observed)
+            .context("asking the server for the captures of the observed box")?;
+        if !captures.configs.is_empty() {
+            return Ok((observed, captures));
+        }
+    }
+    bail!("no configuration captures even the exact pose near the start configuration")
+}
+
+/// The object's true pose inside `b`: most of the way to one corner, so that the capture
+/// has something to correct.
+fn true_pose(b: &PoseBox) -> Pose {
+    Pose {
+        x: b.pose.x + 0.8 * b.dx,
+        y: b.pose.y - 0.7 * b.dy,
+        theta: b.pose.theta + 0.9 * b.dtheta,
+        ..b.pose
+    }
+}
+
+/// Draws the demo's pictures into `dir`: (what, path) of each; `capture` is the observed
+/// box and its margin for the plan's first configuration, which captures it.
+fn draw(
+    graph: &Graph,
+    path: &[(u32, ConfigRecord)],
+    capture: (&PoseBox, f64),
+    dir: &Path,
+) -> Result<Vec<(String, PathBuf)>> {
     let scene = Scene::from_meta(graph.meta()).context("rebuilding the object from the graph")?;
     let (Some(&(from, start)), Some(&(to, goal))) = (path.first(), path.last()) else {
         bail!("the plan is empty");
@@ -348,6 +473,11 @@ fn draw(graph: &Graph, path: &[(u32, ConfigRecord)], dir: &Path) -> Result<Vec<(
         out.push((what, p));
         Ok(())
     };
+    put(
+        format!("capture by {from}"),
+        "capture.svg".into(),
+        render::capture_svg(&scene, from, &start, capture.0, capture.1)?,
+    )?;
     put(
         format!("plan {from} → {to}"),
         "plan.svg".into(),

@@ -1,12 +1,15 @@
-//! `planner render`: pictures of a graph file's configurations, ICS regions, plans and the
-//! graph itself, written as SVG (see the `planner-render` crate for what each picture shows).
+//! `planner render`: pictures of a graph file's configurations, ICS regions, captures,
+//! plans and the graph itself, written as SVG (see the `planner-render` crate for what each picture shows).
 
 use cli_contract::outln;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
+use cli_contract::pose::{PoseArg, Widths};
+use planner_core::capture::{CaptureIndex, PoseBox};
 use planner_core::graph_file::Graph;
+use planner_core::query::{Planner, QueryError};
 use planner_core::search::Searcher;
 use schemas::ConfigRecord;
 
@@ -29,6 +32,8 @@ pub enum RenderWhat {
     Ics(IcsArgs),
     /// The shortest plan between two configurations, one panel a step (Figure 12).
     Plan(PlanRenderArgs),
+    /// An observed pose box inside the capturing configuration's ICS slices.
+    Capture(CaptureRenderArgs),
     /// The graph at a glance: layers, degree distribution, components.
     Graph(GraphRenderArgs),
 }
@@ -88,6 +93,27 @@ pub struct PlanRenderArgs {
     pub out: PathBuf,
 }
 
+/// Arguments of `planner render capture`.
+#[derive(Args, Debug, Clone)]
+pub struct CaptureRenderArgs {
+    /// The graph file.
+    #[arg(long, value_name = "FILE")]
+    pub graph: PathBuf,
+    /// The observed pose: base face, x and y of its centroid (mm), θ (radians).
+    #[arg(long, value_name = "BASE,X,Y,THETA", allow_hyphen_values = true)]
+    pub pose: PoseArg,
+    /// The pose's uncertainty: half-widths in x and y (mm) and θ (radians).
+    #[arg(long, value_name = "DX,DY,DTHETA", default_value = "0,0,0")]
+    pub uncertainty: Widths,
+    /// The configuration to draw (default: the widest capture, as `planner capture`
+    /// lists first); one that does not capture the box shows where the box leaves it.
+    #[arg(long, value_name = "ID")]
+    pub id: Option<u32>,
+    /// The SVG file to write.
+    #[arg(long, value_name = "FILE.svg")]
+    pub out: PathBuf,
+}
+
 /// Arguments of `planner render graph`.
 #[derive(Args, Debug, Clone)]
 pub struct GraphRenderArgs {
@@ -121,6 +147,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             let path = plan_records(&g, a.from, a.to, Some(a.max_steps))?;
             (render::plan_svg(&scene, &path, a.columns)?, &a.out)
         }
+        RenderWhat::Capture(a) => {
+            let (g, scene) = open(&a.graph)?;
+            (capture_picture(&g, &scene, a)?, &a.out)
+        }
         RenderWhat::Graph(a) => {
             let g =
                 Graph::open(&a.graph).with_context(|| format!("opening {}", a.graph.display()))?;
@@ -130,6 +160,41 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     write_svg(out, &svg)?;
     outln!("wrote {}", out.display());
     Ok(())
+}
+
+/// The capture picture of `a` on `g`: the configuration asked for, or the widest capture
+/// (none: the library's "no capture" error, exit status 1).
+pub fn capture_picture(g: &Graph, scene: &Scene, a: &CaptureRenderArgs) -> Result<String> {
+    let w = a.uncertainty;
+    let observed = PoseBox::new(a.pose.0, w.dx, w.dy, w.dtheta).context("the pose box")?;
+    let index = CaptureIndex::new(g).context("cannot index the graph's configurations")?;
+    let (id, margin) = match a.id {
+        Some(id) => {
+            record(g, id)?;
+            let margin = index.box_margin(&observed, id).with_context(|| {
+                format!(
+                    "configuration {id} rests on another base face than the box's {}",
+                    a.pose.0.base_face
+                )
+            })?;
+            (id, margin)
+        }
+        None => {
+            let best = Planner::new(g, &index)
+                .captures(&observed)?
+                .first()
+                .copied()
+                .ok_or(QueryError::NoCapture)?;
+            (best.id, best.margin)
+        }
+    };
+    Ok(render::capture_svg(
+        scene,
+        id,
+        &record(g, id)?,
+        &w.around(a.pose.0),
+        margin,
+    )?)
 }
 
 /// Opens a graph file and rebuilds its scene.

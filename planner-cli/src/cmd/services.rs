@@ -14,10 +14,11 @@ use std::time::Duration;
 use anyhow::{anyhow, Context, Result};
 use gripper_bridge::sim_process::{serve, SimProcessOptions, SimSignals};
 use gripper_sim::geometry::ObjectModel;
-use gripper_sim::sim::{SimOptions, World};
+use gripper_sim::sim::{SimMotion, SimOptions, World};
 use gripper_sim::simcore::{FaultPlan, SimCore};
 use planner_core::graph_file::Graph;
 use planner_server::server::{PlannerServer, ServerConfig, ServerControl};
+use schemas::ipc::Pose;
 
 /// How long a service may take to come up.
 const READY: Duration = Duration::from_secs(30);
@@ -103,12 +104,15 @@ pub fn planner(graph: PathBuf, service: String) -> Result<Service> {
 }
 
 /// The simulated controller `controller`, for the object and gripper of `graph`, moving
-/// `time_scale` real seconds per nominal second and logging every command to `log`.
+/// `time_scale` real seconds per nominal second and logging every command to `log`; with
+/// `object`, the object starts lying on the plate at that pose, jaw open and no pin set
+/// (as `gripper-bridge sim --object-pose` does).
 pub fn simulator(
     graph: &Graph,
     controller: String,
     time_scale: f64,
     log: PathBuf,
+    object: Option<Pose>,
 ) -> Result<Service> {
     let model = ObjectModel::from_meta(&graph.meta().object)
         .context("the graph's object is not a valid mesh")?;
@@ -116,8 +120,19 @@ pub fn simulator(
     let log_file = std::fs::File::create(&log)
         .with_context(|| format!("cannot create the simulator log {}", log.display()))?;
     let opts = SimOptions::for_gripper(&gripper);
+    let mut world = World::new(model, gripper, opts);
+    if let Some(pose) = object {
+        let jaw = world.jaw();
+        world
+            .execute(&SimMotion::Place {
+                pose,
+                jaw,
+                pins: Vec::new(),
+            })
+            .map_err(|f| anyhow!("the object cannot lie at {pose:?}: {}", f.message))?;
+    }
     let core = SimCore::new(
-        World::new(model, gripper, opts),
+        world,
         FaultPlan::default(),
         Some(Box::new(log_file)),
         time_scale,

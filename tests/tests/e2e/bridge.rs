@@ -171,6 +171,11 @@ impl Rig {
 
     /// Starts a simulator with `faults` that plays motions at `time_scale`.
     fn sim_scaled(&mut self, faults: &[&str], time_scale: f64) -> (Proc, PathBuf) {
+        self.sim_with(faults, time_scale, &[])
+    }
+
+    /// Starts a simulator with `faults`, at `time_scale`, with `extra` arguments.
+    fn sim_with(&mut self, faults: &[&str], time_scale: f64, extra: &[String]) -> (Proc, PathBuf) {
         self.sims += 1;
         let log = self.log_path(self.sims);
         let mut args = vec![
@@ -188,6 +193,7 @@ impl Rig {
             args.push("--fault".into());
             args.push(f.to_string());
         }
+        args.extend_from_slice(extra);
         let mut p = Proc::spawn(
             &bin("gripper-bridge", "GRIPPER_BRIDGE_BIN"),
             &args,
@@ -672,4 +678,134 @@ fn bin(name: &str, env: &str) -> PathBuf {
 
 fn unique(tag: &str) -> String {
     e2e_tests::unique_service("e2e-bridge", tag)
+}
+
+// ---------------------------------------------------------------------------------------
+// Plans from an observed pose
+// ---------------------------------------------------------------------------------------
+
+/// `gripper-bridge sim --object-pose` at true poses inside an observed box (two corners
+/// and the centre), then `gripper-bridge run --from-pose --uncertainty --to --robust`:
+/// the plan is the library's robust plan from the box, the capture is executed first
+/// (four commands before the plan's own numbering, no Place), and the simulator's own
+/// final pose is the goal's. A box no configuration captures is refused with exit 1.
+#[test]
+fn a_run_from_an_observed_pose_captures_the_object_then_follows_the_robust_plan() {
+    use planner_core::capture::{CaptureIndex, PoseBox};
+    use planner_core::query::{Destination, Origin, Planner, Question};
+    let _guard = serial();
+    let g = &default_graph().graph;
+    let index = CaptureIndex::new(g).expect("index");
+    let mut planner = Planner::new(g, &index);
+    // A box of 0.3 mm and 0.01 rad around a configuration's pose, and a goal 3 to 6
+    // steps away from its capture.
+    let (observed, answer) = (0..g.num_configs() as u32)
+        .step_by(97)
+        .find_map(|id| {
+            let c = g.config(id)?;
+            let p = schemas::ipc::Pose {
+                base_face: c.base_face,
+                x: c.x + 0.1,
+                y: c.y - 0.1,
+                theta: c.theta,
+            };
+            let b = PoseBox::new(p, 0.3, 0.3, 0.01).ok()?;
+            let d = bfs(g, index.captures(&b).first()?.id);
+            let goal = d.iter().position(|&x| (3..=6).contains(&x))? as u32;
+            let q = Question {
+                from: Origin::Observed(b),
+                to: Destination::Config(goal),
+                max_steps: None,
+                robust: true,
+            };
+            Some((b, planner.plan(&q).ok()?))
+        })
+        .expect("a capturable box with a goal a few steps away");
+    let goal = *answer.path.last().expect("goal");
+    let c = observed.pose();
+    let box_args = |p: &str| {
+        vec![
+            "--from-pose".to_string(),
+            p.to_string(),
+            "--uncertainty".into(),
+            format!("{},{},{}", observed.dx(), observed.dy(), observed.dtheta()),
+            "--to".into(),
+            goal.to_string(),
+            "--robust".into(),
+        ]
+    };
+    let centre = format!("{},{},{},{}", c.base_face, c.x, c.y, c.theta);
+    let mut rig = Rig::new("capture");
+    let corners = [
+        (
+            c.x - observed.dx(),
+            c.y - observed.dy(),
+            c.theta + observed.dtheta(),
+        ),
+        (
+            c.x + observed.dx(),
+            c.y + observed.dy(),
+            c.theta - observed.dtheta(),
+        ),
+        (c.x, c.y, c.theta),
+    ];
+    for (x, y, t) in corners {
+        let truth = format!("{},{x},{y},{t}", c.base_face);
+        let (sim, log) = rig.sim_with(&[], 0.0, &["--object-pose".into(), truth.clone()]);
+        let (status, out, stderr) = rig.run(&box_args(&centre));
+        assert!(status.success(), "true pose {truth}: {status}\n{stderr}");
+        assert_eq!(out["outcome"], "succeeded", "{stderr}");
+        assert_eq!(out["capture"].as_u64(), Some(answer.path[0] as u64));
+        let path: Vec<u32> = out["path"]
+            .as_array()
+            .expect("path")
+            .iter()
+            .filter_map(|v| v.as_u64().map(|x| x as u32))
+            .collect();
+        assert_eq!(path, answer.path, "the library's robust plan");
+        let margins: Vec<f64> = out["margins"]
+            .as_array()
+            .expect("margins")
+            .iter()
+            .filter_map(Value::as_f64)
+            .collect();
+        // JSON numbers come back within a unit in the last place (serde_json's parser
+        // is not correctly rounded without its `float_roundtrip` feature).
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(b.abs());
+        assert_eq!(margins.len(), answer.margins.len());
+        for (got, want) in margins.iter().zip(&answer.margins) {
+            assert!(
+                close(*got, *want),
+                "margins {margins:?}, library {:?}",
+                answer.margins
+            );
+        }
+        let r = out["robustness"].as_f64().expect("robustness");
+        assert!(
+            close(r, answer.robustness),
+            "{r} against {}",
+            answer.robustness
+        );
+        let log = read_log(&log);
+        let n = (answer.steps() * 5) as u64;
+        let mut want = vec![PLACE; 4];
+        want.extend(0..n);
+        assert_eq!(
+            received(&log),
+            want,
+            "the capture's four commands, then the plan"
+        );
+        let err = final_error(&log, goal);
+        assert!(err <= tolerance(), "true pose {truth}: final error {err:e}");
+        assert!(stderr.contains("capture: done"), "{stderr}");
+        drop(sim);
+    }
+    // A box far wider than any inescapable region: nothing captures it.
+    let (_sim, log) = rig.sim_with(&[], 0.0, &["--object-pose".into(), centre.clone()]);
+    let mut args = box_args(&centre);
+    args[3] = "5,5,0.5".into();
+    let (status, out, stderr) = rig.run(&args);
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert_eq!(out["status"], "no_capture", "{out}");
+    assert!(received(&read_log(&log)).is_empty(), "nothing sent");
 }

@@ -1078,3 +1078,100 @@ fn planner_bin() -> PathBuf {
 fn unique_service(tag: &str) -> String {
     e2e_tests::unique_service("e2e", tag)
 }
+
+/// The three questions of a cell — the captures of an observed box, a plan from the box,
+/// a robust plan — asked of a server on the default graph and of the library's
+/// [`Planner`] on the same file: the same configurations, the same margins to the bit,
+/// the same statuses when there is no answer.
+#[test]
+fn captures_plans_from_a_pose_and_robust_plans_equal_the_library() {
+    use planner_core::capture::{CaptureIndex, PoseBox};
+    use planner_core::query::{Destination, Origin, Planner, Question};
+    use schemas::ipc::PoseBox as WireBox;
+    let _serial = serial();
+    let g = e2e_tests::default_graph();
+    let graph = &g.graph;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let service = unique_service("capture");
+    let _server = start_server(&g.path, &service, dir.path());
+    let mut client = connect(&service);
+    let index = CaptureIndex::new(graph).expect("index");
+    let mut planner = Planner::new(graph, &index);
+    let n = graph.num_configs() as u32;
+    let mut rng = StdRng::seed_from_u64(23);
+    let (mut captured, mut planned, mut robust_differs) = (0, 0, 0);
+    let mut statuses: HashSet<Status> = HashSet::new();
+    for i in 0..300 {
+        let c = graph.config(rng.gen_range(0..n)).expect("config");
+        let pose = Pose {
+            base_face: c.base_face,
+            x: c.x + rng.gen_range(-0.5..0.5),
+            y: c.y + rng.gen_range(-0.5..0.5),
+            theta: c.theta + rng.gen_range(-0.02..0.02),
+        };
+        let (d, dt) = [(0.0, 0.0), (0.2, 0.005), (0.5, 0.02), (2.0, 0.1)][i % 4];
+        let lib_box = PoseBox::new(pose, d, d, dt).expect("box");
+        let wire = WireBox {
+            pose,
+            dx: d,
+            dy: d,
+            dtheta: dt,
+        };
+        let lib = planner.captures(&lib_box).expect("captures");
+        let got = client.captures(wire).expect("captures reply");
+        let got: Vec<(u32, f64)> = got.configs.iter().map(|s| (s.id, s.margin)).collect();
+        let want: Vec<(u32, f64)> = lib.iter().map(|c| (c.id, c.margin)).collect();
+        assert_eq!(got, want, "captures of {wire:?}");
+        captured += !want.is_empty() as usize;
+
+        let goal = rng.gen_range(0..n);
+        for robust in [false, true] {
+            for from in [
+                Origin::Observed(lib_box),
+                Origin::Config(rng.gen_range(0..n)),
+            ] {
+                let q = Question {
+                    from,
+                    to: Destination::Config(goal),
+                    max_steps: None,
+                    robust,
+                };
+                let start = match from {
+                    Origin::Observed(_) => Start::Observed(wire),
+                    Origin::Config(id) => Start::Config(id),
+                };
+                match (
+                    planner.plan(&q),
+                    client.plan_from(start, Goal::Config(goal), None, robust),
+                ) {
+                    (Ok(a), Ok(r)) => {
+                        assert_eq!(r.path(), a.path, "{q:?}");
+                        let margins: Vec<f64> = r.configs.iter().map(|s| s.margin).collect();
+                        assert_eq!(margins, a.margins, "{q:?}");
+                        planned += 1;
+                        if robust && matches!(from, Origin::Observed(_)) {
+                            let plain = planner
+                                .plan(&Question { robust: false, ..q })
+                                .expect("a plain plan exists when a robust one does");
+                            assert_eq!(plain.steps(), a.steps(), "robust plans are shortest");
+                            assert!(a.robustness >= plain.robustness);
+                            robust_differs += (a.robustness > plain.robustness) as usize;
+                        }
+                    }
+                    (Err(e), Err(ClientError::Rejected(r))) => {
+                        assert_eq!(r.status, e.status(), "{q:?}: {e}");
+                        statuses.insert(r.status);
+                    }
+                    (lib, got) => panic!("{q:?}: library {lib:?}, server {got:?}"),
+                }
+            }
+        }
+    }
+    eprintln!(
+        "300 boxes: {captured} captured; {planned} plans equal; robust beat plain {robust_differs} \
+         times; statuses {statuses:?}"
+    );
+    assert!(captured >= 100, "too few boxes captured: {captured}");
+    assert!(planned >= 100, "too few plans: {planned}");
+    assert!(statuses.contains(&Status::NoCapture), "{statuses:?}");
+}
