@@ -384,7 +384,7 @@ pub fn event_line(e: &Event, total: usize) -> String {
                 "  capture: done in {:.1} ms, the object at configuration {}'s pose (error {err:.2e})",
                 s.elapsed_ms, s.to
             ),
-            None => format!("  capture: done (pose not reported)"),
+            None => "  capture: done (pose not reported)".to_string(),
         },
         Event::StepStarted { step, from, to, .. } => {
             format!("  step {step}/{total}: {from} -> {to} ...")

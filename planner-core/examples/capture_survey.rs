@@ -102,6 +102,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mut plain, mut robust) = (Vec::new(), Vec::new());
     let (mut t_plain, mut t_robust) = (Vec::new(), Vec::new());
     let mut better = 0;
+    let mut gains = Vec::new();
     while plain.len() < pairs {
         let (a, b) = (rng.gen_range(0..n), rng.gen_range(0..n));
         if a == b {
@@ -123,20 +124,33 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         t_robust.push(t.elapsed().as_secs_f64() * 1e6);
         assert_eq!(p.steps(), r.steps(), "robust plans are shortest plans");
         assert!(r.robustness >= p.robustness);
-        better += (r.robustness > p.robustness) as usize;
+        if r.robustness > p.robustness {
+            better += 1;
+            gains.push((r.robustness - p.robustness) * 1e3);
+        }
         plain.push(p.robustness * 1e3);
         robust.push(r.robustness * 1e3);
     }
     plain.sort_by(f64::total_cmp);
     robust.sort_by(f64::total_cmp);
+    gains.sort_by(f64::total_cmp);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
     println!(
-        "{pairs} random reachable pairs: robustness (least step margin) of the plain plan \
-         median {:.1} µm, min {:.1} µm; of the robust plan median {:.1} µm, min {:.1} µm; \
-         the robust plan keeps more in {better} pairs",
-        pct(&plain, 50.0),
+        "{pairs} random reachable pairs: robustness (least step margin, µm) of the plain \
+         plan min {:.1}, p10 {:.1}, p25 {:.1}, median {:.1}, mean {:.1}; of the robust plan \
+         min {:.1}, p10 {:.1}, p25 {:.1}, median {:.1}, mean {:.1}; the robust plan keeps \
+         more in {better} pairs, by a median {:.1} µm where it does",
         pct(&plain, 0.0),
+        pct(&plain, 10.0),
+        pct(&plain, 25.0),
+        pct(&plain, 50.0),
+        mean(&plain),
+        pct(&robust, 0.0),
+        pct(&robust, 10.0),
+        pct(&robust, 25.0),
         pct(&robust, 50.0),
-        pct(&robust, 0.0)
+        mean(&robust),
+        pct(&gains, 50.0)
     );
 
     // 3. Costs per request.

@@ -7,13 +7,17 @@
 //! θ. The configuration captures the box when every rectangle lies inside its slice
 //! (`model.md`, "Capture and robustness"); the margin printed is the box's.
 
-use planner_core::region::{contact_lines, triangle};
+use planner_core::pose::wrap_angle;
+use planner_core::region::{self, contact_lines, triangle};
 use schemas::ipc::PoseBox;
 use schemas::ConfigRecord;
 
 use crate::format::{deg, fixed, nice_step, tick_label};
 use crate::scene::{RenderError, Scene};
 use crate::svg::Svg;
+
+/// A slice's vertices (x, y).
+type Triangle = [(f64, f64); 3];
 
 /// Fill of the slices (the ICS region's blue-green) and of the box (vermillion).
 const SLICE_FILL: &str = "#7fb8a8";
@@ -65,10 +69,22 @@ pub fn capture_svg(
         (p.x - observed.dx, p.y + observed.dy),
     ];
     // Each panel: θ and its slice (None where the lines are parallel or the slice empty).
-    let panels: Vec<(f64, Option<[(f64, f64); 3]>)> = thetas
+    // Past the range of orientations the three lines still meet in pairs, but the
+    // triangle they bound is the empty slice turned inside out (a point reflection of
+    // a triangle, same orientation): only the range says whether a slice exists.
+    let half_width = region::ics_region(&scene.poly, &scene.gripper, c, 2)
+        .map_err(|e| RenderError::Config {
+            id,
+            reason: e.to_string(),
+        })?
+        .half_width;
+    let panels: Vec<(f64, Option<Triangle>)> = thetas
         .iter()
         .map(|&t| {
-            let tri = triangle(&lines, t, jaw_usable).map(|v| v.map(|q| (q.x, q.y)));
+            let inside = wrap_angle(t - c.theta).abs() <= half_width;
+            let tri = triangle(&lines, t, jaw_usable)
+                .filter(|_| inside)
+                .map(|v| v.map(|q| (q.x, q.y)));
             (t, tri)
         })
         .collect();
@@ -271,10 +287,10 @@ mod tests {
         let graph = Graph::open(&path).expect("open");
         let index = CaptureIndex::new(&graph).expect("index");
         let scene = Scene::new(poly, gripper, "tetrahedron");
-        let (mut yes, mut no) = (0, 0);
+        let (mut yes, mut no, mut beyond) = (0, 0, 0);
         for id in (0..graph.num_configs() as u32).step_by(4099) {
             let c = *graph.config(id).expect("config");
-            for (d, dt) in [(0.05, 0.0), (0.2, 0.01), (1.5, 0.05)] {
+            for (d, dt) in [(0.05, 0.0), (0.2, 0.01), (1.5, 0.05), (0.05, 1.5)] {
                 let pose = schemas::ipc::Pose {
                     base_face: c.base_face,
                     x: c.x + 0.05,
@@ -301,6 +317,7 @@ mod tests {
                     // A panel without a slice: the box leaves the range of orientations.
                     assert!(margin < 0.0, "{id}: a missing slice but margin {margin}");
                     no += 1;
+                    beyond += 1;
                     continue;
                 }
                 // Coordinates are written to 0.01 px: allow that much.
@@ -320,5 +337,6 @@ mod tests {
             }
         }
         assert!(yes > 0 && no > 0, "captured {yes}, not {no}");
+        assert!(beyond > 0, "no box reached past a range of orientations");
     }
 }

@@ -255,8 +255,9 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let path_ids = reply.path();
     let capture_id = path_ids.first().copied().unwrap_or(near);
     outln!(
-        "      robust plan: capture by {capture_id}, then {} steps to {to}; least margin {:.4} mm \
-         (a plain shortest plan keeps {:.4} mm)",
+        "      robust plan: capture by {capture_id} (box margin {:.4} mm), then {} steps to \
+         {to}; least margin {:.4} mm (a plain shortest plan keeps {:.4} mm)",
+        reply.configs.first().map_or(f64::NAN, |c| c.margin),
         reply.num_steps(),
         least(&reply),
         least(&plain)
