@@ -200,7 +200,12 @@ fn demo_runs_to_success_and_leaves_nothing_behind() {
         stdout.contains("[1/5] reusing"),
         "the demo did not reuse the graph:\n{stdout}"
     );
-    for name in ["plan.svg", "graph.svg"] {
+    // The cell's story: the capture of the observed box, then the robust plan.
+    assert!(
+        stdout.contains("capture: done") && stdout.contains("robust plan: capture by"),
+        "no capture in the demo:\n{stdout}"
+    );
+    for name in ["capture.svg", "plan.svg", "graph.svg"] {
         let p = out.join(name);
         let svg = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
