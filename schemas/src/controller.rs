@@ -24,8 +24,9 @@
 use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 
-/// Version of the controller protocol; bumped whenever a layout or a meaning changes.
-pub const CONTROLLER_PROTOCOL_VERSION: u32 = 1;
+/// Version of the controller protocol; bumped whenever a layout or a meaning changes
+/// (2: the Halt command and the Halted acknowledgement).
+pub const CONTROLLER_PROTOCOL_VERSION: u32 = 2;
 
 /// Most pins one [`Command`] moves (a step moves the three pins of one configuration).
 pub const PINS_PER_COMMAND: usize = 3;
@@ -50,6 +51,11 @@ pub enum CommandKind {
     Jaw = 2,
     /// Move the first `pin_count` pins of `pins` to their extensions together, at `speed`.
     Pins = 3,
+    /// Stop the motion in progress where it is and hold jaw and pins there. It may be sent
+    /// while the previous command still moves (the one exception to "one command in
+    /// flight"); the moving command is acknowledged [`AckStatus::Halted`], the Halt itself
+    /// [`AckStatus::Done`], and the session is latched: nothing else of it is executed.
+    Halt = 4,
 }
 
 impl CommandKind {
@@ -59,6 +65,7 @@ impl CommandKind {
             1 => CommandKind::Place,
             2 => CommandKind::Jaw,
             3 => CommandKind::Pins,
+            4 => CommandKind::Halt,
             _ => return None,
         })
     }
@@ -69,6 +76,7 @@ impl CommandKind {
             CommandKind::Place => "place",
             CommandKind::Jaw => "jaw",
             CommandKind::Pins => "pins",
+            CommandKind::Halt => "halt",
         }
     }
 }
@@ -80,13 +88,14 @@ impl CommandKind {
 /// | Place | `base_face`, `x`, `y`, `theta` (the pose), `jaw`, `pins[..pin_count]` (extensions) |
 /// | Jaw   | `jaw` (target separation), `speed`                                       |
 /// | Pins  | `pins[..pin_count]` (`[q, r, k]` targets), `speed`                       |
+/// | Halt  | none (every other field zero)                                            |
 ///
 /// `duration` and `time_from_start` are the schedule's nominal timing (seconds, at the
 /// gripper's speeds), `step` and `phase` where the command comes from in the plan; the
 /// controller only reports them back.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
-#[type_name("gripper-controller/Command/v1")]
+#[type_name("gripper-controller/Command/v2")]
 pub struct Command {
     /// Must be [`CONTROLLER_PROTOCOL_VERSION`].
     pub version: u32,
@@ -248,6 +257,19 @@ impl Command {
                 zero("y", self.y)?;
                 zero("theta", self.theta)?;
             }
+            CommandKind::Halt => {
+                if self.pin_count != 0 {
+                    return Err(CommandError::BadPinCount(self.pin_count));
+                }
+                if self.base_face != 0 {
+                    return Err(CommandError::UnusedField("base_face"));
+                }
+                zero("jaw", self.jaw)?;
+                zero("speed", self.speed)?;
+                zero("x", self.x)?;
+                zero("y", self.y)?;
+                zero("theta", self.theta)?;
+            }
         }
         Ok(kind)
     }
@@ -266,6 +288,8 @@ pub enum AckStatus {
     EStop = 3,
     /// A repeat of the last command: acknowledged again, not executed again.
     Duplicate = 4,
+    /// Stopped by a [`CommandKind::Halt`]; the controller holds where it stopped.
+    Halted = 5,
 }
 
 impl AckStatus {
@@ -276,6 +300,7 @@ impl AckStatus {
             2 => AckStatus::Refused,
             3 => AckStatus::EStop,
             4 => AckStatus::Duplicate,
+            5 => AckStatus::Halted,
             _ => return None,
         })
     }
@@ -287,6 +312,7 @@ impl AckStatus {
             AckStatus::Refused => "refused",
             AckStatus::EStop => "estop",
             AckStatus::Duplicate => "duplicate",
+            AckStatus::Halted => "halted",
         }
     }
 }
@@ -383,7 +409,7 @@ pub mod flags {
 /// The controller's answer to one command.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, ZeroCopySend)]
-#[type_name("gripper-controller/Ack/v1")]
+#[type_name("gripper-controller/Ack/v2")]
 pub struct Ack {
     /// [`CONTROLLER_PROTOCOL_VERSION`].
     pub version: u32,
@@ -509,7 +535,7 @@ impl Ack {
 /// One extended pin in a [`State`].
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
-#[type_name("gripper-controller/PinState/v1")]
+#[type_name("gripper-controller/PinState/v2")]
 pub struct PinState {
     /// Grid column.
     pub q: u32,
@@ -522,7 +548,7 @@ pub struct PinState {
 /// The controller's periodic report (also its heartbeat).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, ZeroCopySend)]
-#[type_name("gripper-controller/State/v1")]
+#[type_name("gripper-controller/State/v2")]
 pub struct State {
     /// [`CONTROLLER_PROTOCOL_VERSION`].
     pub version: u32,
@@ -624,7 +650,7 @@ mod tests {
         assert_eq!(jaw_command().validate(), Ok(CommandKind::Jaw));
         let zeroed = Command::zeroed();
         assert_eq!(zeroed.validate(), Err(CommandError::BadVersion(0)));
-        for k in [0u32, 4, 99, u32::MAX] {
+        for k in [0u32, 5, 99, u32::MAX] {
             let c = Command {
                 kind: k,
                 ..jaw_command()
@@ -716,10 +742,16 @@ mod tests {
 
     #[test]
     fn codes_round_trip() {
-        for k in [CommandKind::Place, CommandKind::Jaw, CommandKind::Pins] {
+        for k in [
+            CommandKind::Place,
+            CommandKind::Jaw,
+            CommandKind::Pins,
+            CommandKind::Halt,
+        ] {
             assert_eq!(CommandKind::from_u32(k as u32), Some(k));
         }
-        for s in 1..=4 {
+        assert_eq!(AckStatus::from_u32(6), None);
+        for s in 1..=5 {
             assert_eq!(AckStatus::from_u32(s).map(|s| s as u32), Some(s));
         }
         for c in 1..=12 {

@@ -5,6 +5,7 @@
 use core::mem::{align_of, offset_of, size_of};
 
 use crate::controller::{Ack, Command, PinState, State};
+use crate::executor::{ExecProgress, ExecReply, ExecRequest};
 use crate::ipc::{PlanStep, ReplyHeader, WireRequest};
 
 /// One field of a wire type.
@@ -73,27 +74,50 @@ pub fn wire_types() -> Vec<TypeLayout> {
             id: u32, base_face: u32, faces: [u32; 3], pins: [[u32; 3]; 3], jaw: f64,
             jaw_usable: f64, x: f64, y: f64, theta: f64, jaw_critical: f64, margin: f64,
         ]),
-        layout!(Command, "gripper-controller/Command/v1", [
+        layout!(Command, "gripper-controller/Command/v2", [
             version: u32, kind: u32, session: u64, seq: u64, schedule_seq: u32, step: u32,
             phase: u32, pin_count: u32,
             pins: [[u32; 3]; 3], base_face: u32,
             jaw: f64, speed: f64, duration: f64, time_from_start: f64, x: f64, y: f64,
             theta: f64,
         ]),
-        layout!(Ack, "gripper-controller/Ack/v1", [
+        layout!(Ack, "gripper-controller/Ack/v2", [
             version: u32, status: u32, session: u64, seq: u64, schedule_seq: u32,
             fault: u32, flags: u32, base_face: u32, jaw: f64, x: f64, y: f64, theta: f64,
             compute_us: u64, motion_us: u64, text_len: u32, reserved: u32,
             text: [u8; 160],
         ]),
-        layout!(PinState, "gripper-controller/PinState/v1", [
+        layout!(PinState, "gripper-controller/PinState/v2", [
             q: u32, r: u32, extension: f64,
         ]),
-        layout!(State, "gripper-controller/State/v1", [
+        layout!(State, "gripper-controller/State/v2", [
             version: u32, flags: u32, session: u64, last_seq: u64, executing_seq: u64,
             heartbeat: u64, time_scale: f64, jaw: f64, x: f64, y: f64, theta: f64,
             base_face: u32, pin_count: u32, extended_total: u32, reserved: u32,
             pins: [PinState; 16],
+        ]),
+        layout!(ExecRequest, "gripper-executor/ExecRequest/v1", [
+            version: u32, kind: u32, request_id: u64, start_kind: u32, start: u32,
+            goal_kind: u32, goal: u32, flags: u32, observed_base_face: u32,
+            goal_base_face: u32, reserved: u32, observed_x: f64, observed_y: f64,
+            observed_theta: f64, observed_dx: f64, observed_dy: f64, observed_dtheta: f64,
+            goal_x: f64, goal_y: f64, goal_theta: f64, goal_dx: f64, goal_dy: f64,
+            goal_dtheta: f64,
+        ]),
+        layout!(ExecReply, "gripper-executor/ExecReply/v1", [
+            version: u32, status: u32, request_id: u64, goal_id: u64, state: u32,
+            outcome: u32, reason: u32, configuration: u32, step: u32, steps: u32,
+            phase: u32, completed_steps: u32, flags: u32, base_face: u32,
+            schedule_seq: u32, reserved: u32, x: f64, y: f64, theta: f64, jaw: f64,
+            text_len: u32, reserved2: u32, text: [u8; 256],
+        ]),
+        layout!(ExecProgress, "gripper-executor/ExecProgress/v1", [
+            version: u32, kind: u32, goal_id: u64, msg_seq: u64, sent_unix_ns: u64,
+            since_request_us: u64, command_seq: u64, step: u32, steps: u32, phase: u32,
+            schedule_seq: u32, from_config: u32, to_config: u32, completed_steps: u32,
+            outcome: u32, reason: u32, flags: u32, base_face: u32, reserved: u32,
+            x: f64, y: f64, theta: f64, jaw: f64, text_len: u32, reserved2: u32,
+            text: [u8; 160],
         ]),
     ]
 }
@@ -158,6 +182,9 @@ mod tests {
                 <Ack as ZeroCopySend>::type_name(),
                 <PinState as ZeroCopySend>::type_name(),
                 <State as ZeroCopySend>::type_name(),
+                <ExecRequest as ZeroCopySend>::type_name(),
+                <ExecReply as ZeroCopySend>::type_name(),
+                <ExecProgress as ZeroCopySend>::type_name(),
             ]
         };
         let listed: Vec<&str> = wire_types().iter().map(|t| t.type_name).collect();
