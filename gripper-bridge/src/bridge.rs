@@ -11,6 +11,14 @@
 //!   command never sent is a protocol violation.
 //! * Everything received is validated ([`Ack::validate`], [`State::validate`]) before use.
 //!
+//! # Cancelling
+//!
+//! With a cancel flag ([`Executor::set_cancel`]) set, the run stops at once: between two
+//! commands nothing more is sent; during one, a [`CommandKind::Halt`] (the one command
+//! that may overtake the command in flight) makes the controller stop the motion where it
+//! is and hold it ([`Fault::Cancelled`]). Either way the gripper ends in the safe state
+//! below, and the run can be resumed after its last completed step.
+//!
 //! # Deadlines
 //!
 //! A command's deadline is `duration × time_scale × 1.5 + ack_timeout` after it was sent,
@@ -29,10 +37,16 @@
 //! safe wherever it was interrupted, because every command has an absolute target and the
 //! object, caged by the next configuration's pins, stays in its inescapable region.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use planner_core::Gripper;
-use schemas::controller::{flags, Ack, AckStatus, Command, FaultCode, State};
+use schemas::controller::{
+    flags, Ack, AckStatus, Command, CommandKind, FaultCode, State, CONTROLLER_PROTOCOL_VERSION,
+    NO_SCHEDULE_SEQ,
+};
+use schemas::executor::{Outcome, Reason};
 use schemas::ipc::{PlanStep, Pose};
 use serde::{Deserialize, Serialize};
 
@@ -123,6 +137,39 @@ pub enum Fault {
         /// Why.
         reason: String,
     },
+    /// The run was cancelled ([`Executor::set_cancel`]).
+    Cancelled {
+        /// A command was in motion and the controller stopped it (acknowledged it
+        /// Halted); false if none was moving, or it ended before the Halt arrived.
+        halted: bool,
+        /// The controller acknowledged the Halt (false if none was needed, or none came
+        /// before the deadline).
+        confirmed: bool,
+    },
+}
+
+impl Fault {
+    /// The outcome vocabulary's reason for this fault (`None` for a cancel, which is an
+    /// outcome of its own).
+    pub fn reason(&self) -> Option<Reason> {
+        Some(match self {
+            Fault::Timeout { .. } | Fault::ControllerLost { .. } => Reason::ControllerTimeout,
+            Fault::Refused { .. } => Reason::RejectedCommand,
+            Fault::EStop { .. } => Reason::EStop,
+            Fault::PoseMismatch { .. } => Reason::PoseMismatch,
+            Fault::StartState { .. } => Reason::StartState,
+            Fault::Transport { .. } | Fault::Protocol { .. } => Reason::ControllerError,
+            Fault::Cancelled { .. } => return None,
+        })
+    }
+
+    /// The outcome of a run that stopped on this fault.
+    pub fn outcome(&self) -> Outcome {
+        match self {
+            Fault::Cancelled { .. } => Outcome::Cancelled,
+            _ => Outcome::Failed,
+        }
+    }
 }
 
 impl std::fmt::Display for Fault {
@@ -146,6 +193,16 @@ impl std::fmt::Display for Fault {
             Fault::StartState { reason } => write!(f, "cannot start: {reason}"),
             Fault::Transport { reason } => write!(f, "transport failure: {reason}"),
             Fault::Protocol { reason } => write!(f, "protocol violation: {reason}"),
+            Fault::Cancelled { halted: true, .. } => {
+                write!(f, "cancelled: the command in motion was halted")
+            }
+            Fault::Cancelled {
+                halted: false,
+                confirmed: true,
+            } => write!(f, "cancelled: the command in motion had ended; halt confirmed"),
+            Fault::Cancelled { .. } => {
+                write!(f, "cancelled between two commands: nothing was moving")
+            }
         }
     }
 }
@@ -244,6 +301,30 @@ pub enum Event<'a> {
         /// To configuration.
         to: u32,
     },
+    /// A command was sent (it is in motion until [`Event::CommandDone`]).
+    CommandSent {
+        /// The step (0 for a Place).
+        step: usize,
+        /// The phase (1..=4; 0 for a Place).
+        phase: u32,
+        /// The schedule number.
+        schedule_seq: u32,
+        /// The session seq.
+        seq: u64,
+    },
+    /// A command was acknowledged as done.
+    CommandDone {
+        /// The step (0 for a Place).
+        step: usize,
+        /// The phase.
+        phase: u32,
+        /// The schedule number.
+        schedule_seq: u32,
+        /// The session seq.
+        seq: u64,
+        /// The acknowledgement (the pose and jaw it reports).
+        ack: &'a Ack,
+    },
     /// A step is complete.
     StepDone(&'a StepReport),
 }
@@ -324,6 +405,7 @@ pub struct Executor<C: Controller> {
     reference: Instant,
     sent: Vec<SentCommand>,
     ignored_acks: usize,
+    cancel: Option<Arc<AtomicBool>>,
 }
 
 /// A session id that differs between runs (time and process id mixed), never zero.
@@ -354,7 +436,41 @@ impl<C: Controller> Executor<C> {
             reference,
             sent: Vec::new(),
             ignored_acks: 0,
+            cancel: None,
         }
+    }
+
+    /// The same controller in a new session (a new session id, seq from 1, no latch, no
+    /// commands sent), keeping the last state report so that the next run need not wait
+    /// for one. A run after a failure or a cancel uses this.
+    pub fn renew(self, reference: Instant) -> Executor<C> {
+        let mut next = Executor::new(self.controller, self.opts, reference);
+        next.last_state = self.last_state;
+        next.last_state_at = self.last_state_at;
+        next.cancel = self.cancel;
+        next
+    }
+
+    /// Watches `flag`: once it is set, the run stops (see [`Fault::Cancelled`]). A command
+    /// in motion is halted: the only command sent after the flag is seen is a
+    /// [`CommandKind::Halt`].
+    pub fn set_cancel(&mut self, flag: Arc<AtomicBool>) {
+        self.cancel = Some(flag);
+    }
+
+    fn cancel_requested(&self) -> bool {
+        self.cancel
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::SeqCst))
+    }
+
+    /// Takes in any state reports and returns the newest one if it is younger than the
+    /// heartbeat timeout (an idle executor calls this to keep its view current).
+    pub fn refresh_state(&mut self) -> Option<State> {
+        // An e-stop shows in the report's flags; it is not a fault while nothing runs.
+        let _ = self.poll_state();
+        self.last_state
+            .filter(|_| self.last_state_at.elapsed() < self.opts.heartbeat_timeout)
     }
 
     /// The controller.
@@ -432,8 +548,9 @@ impl<C: Controller> Executor<C> {
         }
     }
 
-    /// Sends `command` (its seq is assigned here) and waits for its acknowledgement.
-    fn exchange(&mut self, mut command: Command) -> Waited {
+    /// Sends `command` (its seq is assigned here; `on_sent` sees it once it is out) and
+    /// waits for its acknowledgement.
+    fn exchange(&mut self, mut command: Command, on_sent: &mut dyn FnMut(u64)) -> Waited {
         if self.latched {
             // Unreachable through `run`, which stops at the first failure; kept so that no
             // code path can ever send after one.
@@ -472,8 +589,12 @@ impl<C: Controller> Executor<C> {
             motion_us: 0,
             nominal_duration: command.duration,
         });
+        on_sent(command.seq);
         let mut backoff = Backoff::new(POLL);
         loop {
+            if self.cancel_requested() {
+                return Waited::Failed(self.halt(&command));
+            }
             loop {
                 let ack = match self.controller.try_ack() {
                     Ok(Some(a)) => a,
@@ -520,6 +641,9 @@ impl<C: Controller> Executor<C> {
                         reason: text,
                     }),
                     AckStatus::EStop => Waited::Failed(Fault::EStop { reason: text }),
+                    AckStatus::Halted => Waited::Failed(Fault::Protocol {
+                        reason: format!("command {} was halted, and no Halt was sent", ack.seq),
+                    }),
                 };
             }
             if let Err(f) = self.poll_state() {
@@ -537,6 +661,68 @@ impl<C: Controller> Executor<C> {
                 });
             }
             backoff.idle();
+        }
+    }
+
+    /// Stops `moving` (sent, not yet acknowledged) with a Halt and waits, at most
+    /// `ack_timeout`, for the controller to acknowledge both.
+    fn halt(&mut self, moving: &Command) -> Fault {
+        let halt = Command {
+            version: CONTROLLER_PROTOCOL_VERSION,
+            kind: CommandKind::Halt as u32,
+            session: self.session,
+            seq: self.next_seq,
+            schedule_seq: NO_SCHEDULE_SEQ,
+            step: moving.step,
+            phase: moving.phase,
+            ..Command::default()
+        };
+        let sent_at = Instant::now();
+        if self.controller.send(&halt).is_err() {
+            // Nobody listens: nothing can be moving on this channel's behalf any more.
+            return Fault::Cancelled {
+                halted: false,
+                confirmed: false,
+            };
+        }
+        self.next_seq += 1;
+        self.sent.push(SentCommand {
+            seq: halt.seq,
+            schedule_seq: NO_SCHEDULE_SEQ,
+            step: halt.step,
+            sent_us: self.us_since_reference(sent_at),
+            round_trip_us: None,
+            compute_us: 0,
+            motion_us: 0,
+            nominal_duration: 0.0,
+        });
+        let (mut moving_status, mut confirmed) = (None, false);
+        let mut backoff = Backoff::new(POLL);
+        while sent_at.elapsed() < self.opts.ack_timeout && !(confirmed && moving_status.is_some())
+        {
+            match self.controller.try_ack() {
+                Ok(Some(ack)) if ack.session == self.session => {
+                    let status = ack.validate().ok().map(|(s, _)| s);
+                    if ack.seq == moving.seq {
+                        moving_status = status;
+                    } else if ack.seq == halt.seq {
+                        confirmed = status == Some(AckStatus::Done);
+                        if let Some(last) = self.sent.last_mut() {
+                            last.round_trip_us = Some(sent_at.elapsed().as_secs_f64() * 1e6);
+                        }
+                    } else {
+                        self.ignored_acks += 1;
+                    }
+                }
+                Ok(Some(_)) => self.ignored_acks += 1,
+                Ok(None) => backoff.idle(),
+                Err(_) => break,
+            }
+        }
+        let _ = self.poll_state();
+        Fault::Cancelled {
+            halted: moving_status == Some(AckStatus::Halted),
+            confirmed,
         }
     }
 
@@ -698,7 +884,7 @@ impl<C: Controller> Executor<C> {
         if place {
             let here = &ctx.plan[completed];
             let cmd = place_command(here, self.session, 0);
-            match self.exchange(cmd) {
+            match self.exchange(cmd, &mut |_| {}) {
                 Waited::Done(_) => observe(Event::Placed(here.id)),
                 Waited::Failed(f) => return Err(fail(completed + 1, completed, Some(&cmd), f)),
             }
@@ -716,8 +902,34 @@ impl<C: Controller> Executor<C> {
             let mut last_ack = None;
             for sc in ctx.schedule.step_commands(step) {
                 let cmd = sc.to_wire(self.session, 0);
-                match self.exchange(cmd) {
-                    Waited::Done(ack) => last_ack = Some(ack),
+                if self.cancel_requested() {
+                    // Between two commands nothing moves: stop before this one.
+                    let f = Fault::Cancelled {
+                        halted: false,
+                        confirmed: false,
+                    };
+                    return Err(fail(step, step - 1, Some(&cmd), f));
+                }
+                let (phase, schedule_seq) = (cmd.phase, cmd.schedule_seq);
+                let sent = &mut |seq| {
+                    observe(Event::CommandSent {
+                        step,
+                        phase,
+                        schedule_seq,
+                        seq,
+                    })
+                };
+                match self.exchange(cmd, sent) {
+                    Waited::Done(ack) => {
+                        observe(Event::CommandDone {
+                            step,
+                            phase,
+                            schedule_seq,
+                            seq: ack.seq,
+                            ack: &ack,
+                        });
+                        last_ack = Some(ack);
+                    }
                     Waited::Failed(f) => return Err(fail(step, step - 1, Some(&cmd), f)),
                 }
             }

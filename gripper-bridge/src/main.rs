@@ -325,7 +325,11 @@ fn run(a: RunArgs) -> Result<Exit> {
                 }
             );
         }
-        Progress::Event(e) => errln!("{}", event_line(e, total)),
+        Progress::Event(e) => {
+            if let Some(line) = event_line(e, total) {
+                errln!("{line}");
+            }
+        }
     })?;
     print_outcome(&a, &outcome)?;
     Ok(if outcome.report.failure.is_none() {

@@ -6,13 +6,14 @@
 //! the plan (or read it back from a state file to resume), execute it with the
 //! [`Executor`], and record progress after every step when asked to.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use gripper_sim::geometry::ObjectModel;
 use planner_core::graph_file::Graph;
-use planner_server::client::{ClientError, PlannerClient};
-use schemas::ipc::Goal;
+use planner_core::Gripper;
+use planner_server::client::{ClientError, PlannerClient, ServerInfo};
+use schemas::ipc::{self, Goal};
 use thiserror::Error;
 
 use crate::bridge::{Event, ExecOptions, Executor, PlanContext, RunRecord, RunReport};
@@ -90,9 +91,9 @@ pub enum RunError {
     #[error("no plan from {from} to {to}")]
     NoPlan {
         /// Start.
-        from: u32,
+        from: String,
         /// Goal.
-        to: u32,
+        to: String,
         /// The planner's answer.
         #[source]
         source: ClientError,
@@ -139,6 +140,155 @@ pub enum Progress<'a> {
     Event(&'a Event<'a>),
 }
 
+/// The planner side of a run: a client of the planner service, and the object and
+/// gripper of the graph it serves (read from the graph file, checked against the server's
+/// hash). `gripper-bridge run` makes one per run, the executor one for its lifetime.
+pub struct PlannerLink {
+    /// The client.
+    pub client: PlannerClient,
+    /// What the server said about itself when connecting.
+    pub info: ServerInfo,
+    /// The gripper of the graph.
+    pub gripper: Gripper,
+    /// The object of the graph.
+    pub model: ObjectModel,
+    service: String,
+}
+
+impl PlannerLink {
+    /// Connects to the planner service and opens the graph it serves (`graph`, or the
+    /// file the server names), waiting up to `timeout` for the server.
+    pub fn connect(
+        service: &str,
+        graph: Option<&Path>,
+        timeout: Duration,
+    ) -> Result<PlannerLink, RunError> {
+        let planner_err = |source: ClientError| RunError::Planner {
+            service: service.to_string(),
+            source,
+        };
+        let mut client = PlannerClient::connect(service, timeout).map_err(planner_err)?;
+        let info = client.info().map_err(planner_err)?;
+        let graph_path = match (graph, &info.graph_path) {
+            (Some(p), _) => p.to_path_buf(),
+            (None, Some(p)) => p.clone(),
+            (None, None) => {
+                return Err(RunError::Graph(
+                    "the server did not say which graph it serves; pass the graph file".into(),
+                ))
+            }
+        };
+        let graph = Graph::open(&graph_path).map_err(|e| RunError::Graph(e.to_string()))?;
+        if graph.graph_hash() != info.graph_hash {
+            return Err(RunError::Graph(format!(
+                "{} (hash {:016x}) is not the graph the server serves (hash {:016x})",
+                graph_path.display(),
+                graph.graph_hash(),
+                info.graph_hash
+            )));
+        }
+        let model = ObjectModel::from_meta(&graph.meta().object).map_err(|e| {
+            RunError::Graph(format!("the graph's object is not a valid mesh: {e}"))
+        })?;
+        let gripper = graph.meta().gripper.clone();
+        Ok(PlannerLink {
+            client,
+            info,
+            gripper,
+            model,
+            service: service.to_string(),
+        })
+    }
+
+    fn planner_err(&self, source: ClientError) -> RunError {
+        RunError::Planner {
+            service: self.service.clone(),
+            source,
+        }
+    }
+
+    /// The plan from `start` to `goal` (robust if asked), ready to execute.
+    pub fn plan(
+        &mut self,
+        start: ipc::Start,
+        goal: Goal,
+        robust: bool,
+    ) -> Result<PlanContext, RunError> {
+        let reply = self
+            .client
+            .plan_from(start, goal, None, robust)
+            .map_err(|source| RunError::NoPlan {
+                from: describe_start(&start),
+                to: describe_goal(&goal),
+                source,
+            })?;
+        Ok(PlanContext::new(
+            reply.configs,
+            self.gripper.clone(),
+            self.model.clone(),
+        ))
+    }
+
+    /// The plan through the configurations `path` (a recorded plan), ready to execute.
+    pub fn plan_of_path(&mut self, path: &[u32]) -> Result<PlanContext, RunError> {
+        let steps = path
+            .iter()
+            .map(|&id| self.client.describe(id).map_err(|e| self.planner_err(e)))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(PlanContext::new(
+            steps,
+            self.gripper.clone(),
+            self.model.clone(),
+        ))
+    }
+}
+
+/// A start, for messages.
+pub fn describe_start(start: &ipc::Start) -> String {
+    match start {
+        ipc::Start::Config(id) => id.to_string(),
+        ipc::Start::Observed(b) => format!(
+            "the observed pose (base {}, x {}, y {}, θ {} ± {}, {}, {})",
+            b.pose.base_face, b.pose.x, b.pose.y, b.pose.theta, b.dx, b.dy, b.dtheta
+        ),
+    }
+}
+
+/// A goal, for messages.
+pub fn describe_goal(goal: &Goal) -> String {
+    match goal {
+        Goal::Config(id) => id.to_string(),
+        Goal::Pose(p) => format!(
+            "the configuration nearest to (base {}, x {}, y {}, θ {})",
+            p.base_face, p.x, p.y, p.theta
+        ),
+        Goal::Region(b) => format!(
+            "the region (base {}, x {}, y {}, θ {} ± {}, {}, {})",
+            b.pose.base_face, b.pose.x, b.pose.y, b.pose.theta, b.dx, b.dy, b.dtheta
+        ),
+    }
+}
+
+/// Connects to controller `name` and waits for its first state report: an executor ready
+/// to run plans on it.
+pub fn connect_controller(
+    name: &str,
+    exec: ExecOptions,
+) -> Result<Executor<IpcController>, RunError> {
+    let controller_err = |reason: String| RunError::Controller {
+        controller: name.to_string(),
+        reason,
+    };
+    let controller = IpcController::connect(name, exec.connect_timeout)
+        .map_err(|e| controller_err(e.to_string()))?;
+    let mut executor = Executor::new(controller, exec, Instant::now());
+    // The controller's first state report is part of connecting, not of the request.
+    executor
+        .prime()
+        .map_err(|fault| controller_err(format!("it does not report: {fault}")))?;
+    Ok(executor)
+}
+
 /// Runs one plan (see the module docs); `progress` sees the plan and every event.
 pub fn run(
     start: &Start,
@@ -153,40 +303,7 @@ pub fn run(
         Start::Plan { .. } => None,
     };
     let setup_start = Instant::now();
-    let planner_err = |source: ClientError| RunError::Planner {
-        service: opts.service.clone(),
-        source,
-    };
-    let mut client =
-        PlannerClient::connect(&opts.service, opts.connect_timeout).map_err(planner_err)?;
-    let info = client.info().map_err(planner_err)?;
-    let graph_path = match (&opts.graph, &info.graph_path) {
-        (Some(p), _) => p.clone(),
-        (None, Some(p)) => p.clone(),
-        (None, None) => {
-            return Err(RunError::Graph(
-                "the server did not say which graph it serves; pass the graph file".into(),
-            ))
-        }
-    };
-    let graph = Graph::open(&graph_path).map_err(|e| RunError::Graph(e.to_string()))?;
-    if graph.graph_hash() != info.graph_hash {
-        return Err(RunError::Graph(format!(
-            "{} (hash {:016x}) is not the graph the server serves (hash {:016x})",
-            graph_path.display(),
-            graph.graph_hash(),
-            info.graph_hash
-        )));
-    }
-    let model = ObjectModel::from_meta(&graph.meta().object)
-        .map_err(|e| RunError::Graph(format!("the graph's object is not a valid mesh: {e}")))?;
-    let gripper = graph.meta().gripper.clone();
-    let controller_err = |reason: String| RunError::Controller {
-        controller: opts.controller.clone(),
-        reason,
-    };
-    let controller = IpcController::connect(&opts.controller, opts.connect_timeout)
-        .map_err(|e| controller_err(e.to_string()))?;
+    let mut link = PlannerLink::connect(&opts.service, opts.graph.as_deref(), opts.connect_timeout)?;
     let exec = ExecOptions {
         ack_timeout: opts.ack_timeout,
         heartbeat_timeout: opts.heartbeat_timeout,
@@ -194,29 +311,21 @@ pub fn run(
         force_place: opts.place,
         ..ExecOptions::default()
     };
-    let mut executor = Executor::new(controller, exec, Instant::now());
-    // The controller's first state report is part of connecting, not of the request.
-    executor
-        .prime()
-        .map_err(|fault| controller_err(format!("it does not report: {fault}")))?;
+    let mut executor = connect_controller(&opts.controller, exec)?;
     let setup_ms = setup_start.elapsed().as_secs_f64() * 1e3;
+    let info_hash = link.info.graph_hash;
 
     // The reference instant: the plan request.
     let t0 = Instant::now();
-    let (from, to, plan, completed) = match (&record, start) {
+    let (from, to, ctx, completed) = match (&record, start) {
         (Some(r), _) => {
-            if r.graph_hash != info.graph_hash {
+            if r.graph_hash != info_hash {
                 return Err(RunError::Graph(format!(
                     "the state file's plan is from another graph (hash {:016x})",
                     r.graph_hash
                 )));
             }
-            let steps = r
-                .path
-                .iter()
-                .map(|&id| client.describe(id).map_err(planner_err))
-                .collect::<Result<Vec<_>, _>>()?;
-            (r.from, r.to, steps, r.completed_steps)
+            (r.from, r.to, link.plan_of_path(&r.path)?, r.completed_steps)
         }
         (
             None,
@@ -226,16 +335,13 @@ pub fn run(
                 completed,
             },
         ) => {
-            let reply = client
-                .plan(from, Goal::Config(to), None)
-                .map_err(|source| RunError::NoPlan { from, to, source })?;
-            (from, to, reply.configs, completed)
+            let ctx = link.plan(ipc::Start::Config(from), Goal::Config(to), false)?;
+            (from, to, ctx, completed)
         }
         (None, Start::Resume(_)) => unreachable!("a resume has its record"),
     };
     let plan_us = t0.elapsed().as_secs_f64() * 1e6;
-    let path: Vec<u32> = plan.iter().map(|s| s.id).collect();
-    let ctx = PlanContext::new(plan, gripper, model);
+    let path: Vec<u32> = ctx.plan.iter().map(|s| s.id).collect();
     if completed > ctx.steps() {
         return Err(RunError::ResumeBeyondPlan {
             completed,
@@ -246,7 +352,7 @@ pub fn run(
         from,
         to,
         path: path.clone(),
-        graph_hash: info.graph_hash,
+        graph_hash: info_hash,
         completed_steps: completed,
         status: "running".into(),
         failed_step: None,
@@ -305,13 +411,15 @@ pub fn run(
     })
 }
 
-/// The progress line `gripper-bridge run` prints for an event of a plan of `total` steps.
-pub fn event_line(e: &Event, total: usize) -> String {
-    match e {
+/// The progress line `gripper-bridge run` prints for an event of a plan of `total` steps
+/// (none for the events of single commands).
+pub fn event_line(e: &Event, total: usize) -> Option<String> {
+    Some(match e {
         Event::Placed(id) => format!("  placed the object at configuration {id}"),
         Event::StepStarted { step, from, to, .. } => {
             format!("  step {step}/{total}: {from} -> {to} ...")
         }
+        Event::CommandSent { .. } | Event::CommandDone { .. } => return None,
         Event::StepDone(s) => match s.pose_error {
             Some(err) => format!(
                 "  step {}/{total}: done in {:.1} ms, pose error {err:.2e}",
@@ -319,5 +427,5 @@ pub fn event_line(e: &Event, total: usize) -> String {
             ),
             None => format!("  step {}: done (pose not reported)", s.step),
         },
-    }
+    })
 }

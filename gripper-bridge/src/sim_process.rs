@@ -12,6 +12,7 @@
 //! [`schemas::controller::AckStatus::EStop`], reports the stop as pressed for a while
 //! (1 s for SIGUSR1, the injected hold time otherwise) and latches the session.
 
+use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -21,6 +22,7 @@ use planner_server::transport::Backoff;
 use crate::controller::ControllerError;
 use crate::transport::{ControllerEndpoint, POLL};
 use gripper_sim::simcore::{Job, Received, SimCore};
+use schemas::controller::{AckStatus, Command, CommandKind};
 
 /// How the process runs.
 #[derive(Clone, Debug)]
@@ -64,6 +66,8 @@ struct Loop<'a> {
     last_state: Instant,
     estop_release: Option<Instant>,
     stats: SimStats,
+    /// Commands that arrived during a motion (other than a Halt), in order.
+    pending: VecDeque<Command>,
 }
 
 impl Loop<'_> {
@@ -105,8 +109,19 @@ impl Loop<'_> {
         let real = traj.duration() * scale;
         let start = Instant::now();
         let mut stopped_at = None;
+        let mut halt = None;
         loop {
             self.tick_estop();
+            // A Halt may arrive while this moves; anything else waits its turn.
+            if let Some(cmd) = self.ep.try_command()? {
+                self.stats.received += 1;
+                if cmd.validate() == Ok(CommandKind::Halt) && cmd.session == job.command.session
+                {
+                    halt = Some(cmd);
+                } else {
+                    self.pending.push_back(cmd);
+                }
+            }
             let elapsed = start.elapsed().as_secs_f64();
             let index = if scale > 0.0 {
                 traj.index_at(elapsed / scale)
@@ -120,6 +135,13 @@ impl Loop<'_> {
             if self.core.estop_pressed() {
                 stopped_at = Some(index);
                 break;
+            }
+            if let Some(h) = halt {
+                let motion_us = start.elapsed().as_micros() as u64;
+                let ack = self.core.halt(job, index, motion_us);
+                self.ep.send_ack(&ack)?;
+                self.handle(&h)?;
+                return Ok(());
             }
             if elapsed >= real {
                 break;
@@ -157,28 +179,39 @@ impl Loop<'_> {
         Ok(())
     }
 
+    /// Takes one command through the controller's rules and acts on the verdict.
+    fn handle(&mut self, cmd: &Command) -> Result<(), ControllerError> {
+        match self.core.receive(cmd) {
+            Received::Ignore => {}
+            Received::Reply(a) => {
+                if a.status != AckStatus::Done as u32 {
+                    self.stats.refused += 1;
+                }
+                self.ep.send_ack(&a)?;
+            }
+            Received::Crash => {
+                // An injected crash: die the way a real one would, leaving
+                // iceoryx2 resources behind for the next start to clean up.
+                std::process::abort();
+            }
+            Received::Start(job) => self.play(&job)?,
+        }
+        // Report the new state right away rather than at the next period.
+        self.last_state = Instant::now() - self.opts.state_period;
+        Ok(())
+    }
+
     fn run(&mut self) -> Result<(), ControllerError> {
         let mut backoff = Backoff::new(POLL);
         while !self.signals.shutdown.load(Ordering::SeqCst) {
             self.tick_estop();
-            if let Some(cmd) = self.ep.try_command()? {
+            let next = match self.pending.pop_front() {
+                Some(c) => Some(c),
+                None => self.ep.try_command()?.inspect(|_| self.stats.received += 1),
+            };
+            if let Some(cmd) = next {
                 backoff.reset();
-                self.stats.received += 1;
-                match self.core.receive(&cmd) {
-                    Received::Ignore => {}
-                    Received::Reply(a) => {
-                        self.stats.refused += 1;
-                        self.ep.send_ack(&a)?;
-                    }
-                    Received::Crash => {
-                        // An injected crash: die the way a real one would, leaving
-                        // iceoryx2 resources behind for the next start to clean up.
-                        std::process::abort();
-                    }
-                    Received::Start(job) => self.play(&job)?,
-                }
-                // Report the new state right away rather than at the next period.
-                self.last_state = Instant::now() - self.opts.state_period;
+                self.handle(&cmd)?;
             }
             self.maybe_state(None)?;
             backoff.idle();
@@ -204,6 +237,7 @@ pub fn serve(
         last_state: Instant::now() - opts.state_period,
         estop_release: None,
         stats: SimStats::default(),
+        pending: VecDeque::new(),
     };
     l.run()?;
     Ok(l.stats)

@@ -142,6 +142,13 @@ impl SimMotion {
                 targets: c.used_pins().to_vec(),
                 speed: c.speed,
             },
+            // The controller answers a Halt itself (`SimCore::receive`); it is no motion.
+            CommandKind::Halt => {
+                return Err(SimFault::new(
+                    FaultCode::Unsupported,
+                    "a Halt is not a motion".to_string(),
+                ))
+            }
         })
     }
 }

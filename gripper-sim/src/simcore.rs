@@ -13,6 +13,9 @@
 //! 4. While the e-stop is pressed every command is answered [`AckStatus::EStop`]; after a
 //!    refusal or an e-stop, every further command of the session is refused
 //!    ([`FaultCode::Latched`]): the controller holds where it is.
+//! 4a. A [`CommandKind::Halt`] is obeyed in every case (it moves nothing): it is
+//!     acknowledged Done and latches the session. One that arrives during a motion
+//!     stops that motion first ([`SimCore::halt`]; the process loop looks for it).
 //! 5. Otherwise the motion is simulated; a fault refuses it (nothing moves), else it
 //!    becomes a [`Job`] that the caller plays out and hands back to [`SimCore::finish`].
 //!
@@ -23,7 +26,8 @@ use std::io::Write;
 use std::time::Duration;
 
 use schemas::controller::{
-    flags, Ack, AckStatus, Command, FaultCode, PinState, State, CONTROLLER_PROTOCOL_VERSION,
+    flags, Ack, AckStatus, Command, CommandKind, FaultCode, PinState, State,
+    CONTROLLER_PROTOCOL_VERSION,
     MAX_REPORTED_PINS,
 };
 use serde_json::json;
@@ -311,6 +315,17 @@ impl SimCore {
             self.last_seq = c.seq;
             return self.refuse(c, FaultCode::SequenceGap, &text);
         }
+        if c.kind == CommandKind::Halt as u32 {
+            // A Halt is always obeyed, latched or not: it asks for nothing to move. It
+            // latches the session so that nothing sent after it is executed.
+            self.last_seq = c.seq;
+            self.latched = true;
+            let mut a = self.base_ack(c, AckStatus::Done);
+            a.set_text("halted: jaw and pins held");
+            self.log(c, "halt", "nothing in motion; holding");
+            self.last_ack = Some(a);
+            return Received::Reply(Box::new(a));
+        }
         let injected = self.faults.take(c.schedule_seq);
         if injected.contains(&InjectedFault::Crash) {
             self.log(c, "crash", "injected crash");
@@ -397,6 +412,21 @@ impl SimCore {
         self.last_ack = Some(a);
         let c = job.command;
         self.log(&c, if estopped { "estopped" } else { "done" }, "");
+        a
+    }
+
+    /// Commits `job` up to trajectory sample `index`, where a Halt stopped it, latches
+    /// the session and returns the job's acknowledgement ([`AckStatus::Halted`]).
+    pub fn halt(&mut self, job: &Job, index: usize, motion_us: u64) -> Ack {
+        self.world.apply(&job.trajectory, index, Some(&job.motion));
+        self.latched = true;
+        let mut a = self.base_ack(&job.command, AckStatus::Halted);
+        a.compute_us = job.compute_us;
+        a.motion_us = motion_us;
+        a.set_text("motion halted on request, jaw and pins held");
+        self.last_ack = Some(a);
+        let c = job.command;
+        self.log(&c, "halted", &format!("at sample {index}"));
         a
     }
 

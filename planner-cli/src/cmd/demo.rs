@@ -275,8 +275,11 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             },
             &opts,
             &mut |p| {
-                if let RunProgress::Event(e) = p {
-                    outln!("{}", event_line(e, total));
+                if let Some(line) = match p {
+                    RunProgress::Event(e) => event_line(e, total),
+                    RunProgress::Planned { .. } => None,
+                } {
+                    outln!("{line}");
                 }
             },
         )
