@@ -440,15 +440,17 @@ impl<C: Controller> Executor<C> {
         }
     }
 
-    /// The same controller in a new session (a new session id, seq from 1, no latch, no
-    /// commands sent), keeping the last state report so that the next run need not wait
-    /// for one. A run after a failure or a cancel uses this.
-    pub fn renew(self, reference: Instant) -> Executor<C> {
-        let mut next = Executor::new(self.controller, self.opts, reference);
-        next.last_state = self.last_state;
-        next.last_state_at = self.last_state_at;
-        next.cancel = self.cancel;
-        next
+    /// Starts a new session on the same controller (a new session id, seq from 1, no
+    /// latch, no commands sent), keeping the last state report so that the next run need
+    /// not wait for one; `reference` is the instant reported times count from. A run
+    /// after a failure or a cancel needs this.
+    pub fn renew(&mut self, reference: Instant) {
+        self.session = new_session_id();
+        self.next_seq = 1;
+        self.latched = false;
+        self.reference = reference;
+        self.sent.clear();
+        self.ignored_acks = 0;
     }
 
     /// Watches `flag`: once it is set, the run stops (see [`Fault::Cancelled`]). A command

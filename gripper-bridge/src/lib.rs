@@ -10,6 +10,9 @@
 //! * [`bridge`]: the executor — one command at a time, deadlines, faults, the safe state,
 //!   resuming (`gripper-bridge run`).
 //! * [`run`]: one plan asked of the planner and executed (`gripper-bridge run`).
+//! * [`service`]: the executor as a long-lived service taking goals, cancels and resumes
+//!   (`gripper-bridge executor`); [`exec_ipc`]: its iceoryx2 services and their clients
+//!   (`gripper-bridge submit | cancel | status | watch`).
 //! * [`sim_process`]: a simulated controller (crate `gripper-sim`) served over the
 //!   transport (`gripper-bridge sim`).
 //!
@@ -18,7 +21,9 @@
 
 pub mod bridge;
 pub mod controller;
+pub mod exec_ipc;
 pub mod run;
 pub mod schedule;
+pub mod service;
 pub mod sim_process;
 pub mod transport;

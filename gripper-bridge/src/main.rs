@@ -1,4 +1,7 @@
-//! The `gripper-bridge` command line: `schedule`, `sim` and `run`.
+//! The `gripper-bridge` command line: `schedule`, `sim`, `run`, and the executor service
+//! with its clients (`executor`, `submit`, `cancel`, `status`, `watch`: [`exec_cli`]).
+
+mod exec_cli;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -21,6 +24,7 @@ use planner_core::search::Searcher;
 use planner_core::{Gripper, Polyhedron};
 use planner_server::transport::{quiet_ipc_logs, DEFAULT_SERVICE};
 use schemas::ipc::PlanStep;
+use schemas::executor::{Outcome, Reason};
 use serde_json::json;
 
 /// Executes in-hand manipulation plans on a (simulated) reconfigurable gripper.
@@ -39,6 +43,17 @@ enum Command {
     Sim(SimArgs),
     /// Ask the planner server for a plan and execute it on a controller.
     Run(RunArgs),
+    /// Serve goals over iceoryx2 until SIGINT/SIGTERM: plan, execute, cancel, resume,
+    /// publishing progress.
+    Executor(exec_cli::ExecutorArgs),
+    /// Send a goal (or a resume) to an executor.
+    Submit(exec_cli::SubmitArgs),
+    /// Cancel an executor's running goal and say where it stopped.
+    Cancel(exec_cli::ClientArgs),
+    /// An executor's state, its last goal's outcome and where the object is.
+    Status(exec_cli::ClientArgs),
+    /// Print an executor's progress messages, one line each.
+    Watch(exec_cli::WatchArgs),
 }
 
 /// Arguments of `gripper-bridge schedule`.
@@ -137,12 +152,22 @@ struct RunArgs {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let json = matches!(&cli.command, Command::Run(a) if a.json)
-        || matches!(cli.command, Command::Schedule(_));
+    let json = match &cli.command {
+        Command::Run(a) => a.json,
+        Command::Schedule(_) => true,
+        Command::Submit(a) => a.json(),
+        Command::Cancel(a) | Command::Status(a) => a.json(),
+        _ => false,
+    };
     let result = match cli.command {
         Command::Schedule(a) => schedule(a).map(|()| Exit::Success),
         Command::Sim(a) => sim(a).map(|()| Exit::Success),
         Command::Run(a) => run(a),
+        Command::Executor(a) => exec_cli::executor(a),
+        Command::Submit(a) => exec_cli::submit(a),
+        Command::Cancel(a) => exec_cli::cancel(a),
+        Command::Status(a) => exec_cli::status(a),
+        Command::Watch(a) => exec_cli::watch(a),
     };
     match result {
         Ok(exit) => ExitCode::from(exit.code()),
@@ -383,7 +408,8 @@ fn print_outcome(a: &RunArgs, outcome: &RunOutcome) -> Result<()> {
     if a.json {
         let out = json!({
             "status": "ok",
-            "outcome": if report.failure.is_none() { "succeeded" } else { "failed" },
+            "outcome": report.failure.as_ref().map_or(Outcome::Succeeded, |f| f.fault.outcome()).name(),
+            "reason": report.failure.as_ref().and_then(|f| f.fault.reason()).map(Reason::name),
             "from": from,
             "to": to,
             "path": path,
