@@ -5,7 +5,8 @@ mod exec_cli;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
@@ -325,6 +326,12 @@ fn run(a: RunArgs) -> Result<Exit> {
         },
         _ => bail!("--from and --to are required"),
     };
+    // SIGINT/SIGTERM cancel the run: it stops in the safe state and says where.
+    let cancel = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, cancel.clone())
+            .context("cannot install signal handler")?;
+    }
     let opts = RunOptions {
         service: a.service.clone(),
         controller: a.controller.clone(),
@@ -334,6 +341,7 @@ fn run(a: RunArgs) -> Result<Exit> {
         ack_timeout: Duration::from_millis(a.ack_timeout_ms),
         heartbeat_timeout: Duration::from_millis(a.heartbeat_timeout_ms),
         connect_timeout: Duration::from_millis(a.connect_timeout_ms),
+        cancel: Some(cancel),
     };
     let mut total = 0;
     let outcome = gripper_bridge::run::run(&start, &opts, &mut |p| match p {
@@ -389,7 +397,11 @@ fn print_outcome(a: &RunArgs, outcome: &RunOutcome) -> Result<()> {
         },
         Some(f) => {
             errln!(
-                "FAILED at step {} of {}{}: {}",
+                "{} at step {} of {}{}: {}",
+                match f.fault.outcome() {
+                    Outcome::Cancelled => "CANCELLED",
+                    _ => "FAILED",
+                },
                 f.step,
                 report.total_steps,
                 f.schedule_seq

@@ -7,6 +7,8 @@
 //! [`Executor`], and record progress after every step when asked to.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use gripper_sim::geometry::ObjectModel;
@@ -56,6 +58,9 @@ pub struct RunOptions {
     pub heartbeat_timeout: Duration,
     /// How long to wait for the planner and the controller.
     pub connect_timeout: Duration,
+    /// Once set, the run stops in the safe state ([`Executor::set_cancel`]);
+    /// `gripper-bridge run` sets it on SIGINT/SIGTERM.
+    pub cancel: Option<Arc<AtomicBool>>,
 }
 
 /// A finished run (succeeded or failed: see [`RunReport::failure`]).
@@ -312,6 +317,9 @@ pub fn run(
         ..ExecOptions::default()
     };
     let mut executor = connect_controller(&opts.controller, exec)?;
+    if let Some(flag) = &opts.cancel {
+        executor.set_cancel(flag.clone());
+    }
     let setup_ms = setup_start.elapsed().as_secs_f64() * 1e3;
     let info_hash = link.info.graph_hash;
 
@@ -391,7 +399,7 @@ pub fn run(
     match &report.failure {
         None => rec.status = "succeeded".into(),
         Some(f) => {
-            rec.status = "failed".into();
+            rec.status = f.fault.outcome().name().into();
             rec.failed_step = Some(f.step);
             rec.reason = Some(f.fault.to_string());
         }

@@ -548,6 +548,7 @@ fn the_controller_refuses_a_pin_into_the_bottom_plate() {
             }
             CommandKind::Jaw => (c.jaw, c.speed) = (jaw, g.jaw_speed),
             CommandKind::Pins => c.speed = g.pin_speed,
+            CommandKind::Halt => {}
         }
         ctl.send(&c).expect("delivered");
         let ack: Ack = ctl.try_ack().expect("transport").expect("an answer");

@@ -265,6 +265,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             ack_timeout: Duration::from_millis(1000),
             heartbeat_timeout: Duration::from_millis(500),
             connect_timeout: Duration::from_secs(5),
+            cancel: None,
         };
         let total = reply.num_steps();
         let outcome = gripper_bridge::run::run(

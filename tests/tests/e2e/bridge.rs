@@ -30,13 +30,13 @@ use serde_json::Value;
 // ---------------------------------------------------------------------------------------
 
 /// A child process, killed (SIGKILL) and reaped when dropped.
-struct Proc {
-    child: Option<Child>,
-    stderr_path: PathBuf,
+pub(crate) struct Proc {
+    pub(crate) child: Option<Child>,
+    pub(crate) stderr_path: PathBuf,
 }
 
 impl Proc {
-    fn spawn(program: &Path, args: &[String], dir: &Path, tag: &str) -> Proc {
+    pub(crate) fn spawn(program: &Path, args: &[String], dir: &Path, tag: &str) -> Proc {
         let stderr_path = dir.join(format!("{tag}.stderr"));
         let stderr = std::fs::File::create(&stderr_path).expect("stderr file");
         let child = Command::new(program)
@@ -52,17 +52,17 @@ impl Proc {
         }
     }
 
-    fn stderr(&self) -> String {
+    pub(crate) fn stderr(&self) -> String {
         std::fs::read_to_string(&self.stderr_path).unwrap_or_default()
     }
 
-    fn try_exit(&mut self) -> Option<ExitStatus> {
+    pub(crate) fn try_exit(&mut self) -> Option<ExitStatus> {
         let status = self.child.as_mut()?.try_wait().ok()??;
         Some(status)
     }
 
     /// Waits for exit; returns the status and stdout. Panics (killing it) on timeout.
-    fn finish(mut self, timeout: Duration) -> (ExitStatus, String) {
+    pub(crate) fn finish(mut self, timeout: Duration) -> (ExitStatus, String) {
         let start = Instant::now();
         loop {
             if let Some(status) = self.try_exit() {
@@ -82,7 +82,7 @@ impl Proc {
         }
     }
 
-    fn wait_exit(&mut self, timeout: Duration) -> Option<ExitStatus> {
+    pub(crate) fn wait_exit(&mut self, timeout: Duration) -> Option<ExitStatus> {
         let start = Instant::now();
         while start.elapsed() < timeout {
             if let Some(s) = self.try_exit() {
@@ -104,7 +104,7 @@ impl Drop for Proc {
 }
 
 /// The default graph file and graph (see [`e2e_tests::default_graph`]).
-fn default_graph() -> &'static e2e_tests::DefaultGraph {
+pub(crate) fn default_graph() -> &'static e2e_tests::DefaultGraph {
     e2e_tests::default_graph()
 }
 
@@ -114,16 +114,16 @@ fn object_size() -> f64 {
 }
 
 /// One test's processes and names.
-struct Rig {
-    dir: tempfile::TempDir,
-    service: String,
-    controller: String,
+pub(crate) struct Rig {
+    pub(crate) dir: tempfile::TempDir,
+    pub(crate) service: String,
+    pub(crate) controller: String,
     _server: Proc,
     sims: usize,
 }
 
 impl Rig {
-    fn new(tag: &str) -> Rig {
+    pub(crate) fn new(tag: &str) -> Rig {
         let g = default_graph();
         let dir = tempfile::tempdir().expect("temp dir");
         let service = unique(&format!("{tag}/plan"));
@@ -170,7 +170,7 @@ impl Rig {
     }
 
     /// Starts a simulator with `faults` that plays motions at `time_scale`.
-    fn sim_scaled(&mut self, faults: &[&str], time_scale: f64) -> (Proc, PathBuf) {
+    pub(crate) fn sim_scaled(&mut self, faults: &[&str], time_scale: f64) -> (Proc, PathBuf) {
         self.sims += 1;
         let log = self.log_path(self.sims);
         let mut args = vec![
@@ -262,7 +262,7 @@ fn ids(from: u32, to: u32) -> Vec<String> {
 }
 
 /// The simulator's log: one JSON object per line.
-fn read_log(path: &Path) -> Vec<Value> {
+pub(crate) fn read_log(path: &Path) -> Vec<Value> {
     std::fs::read_to_string(path)
         .unwrap_or_default()
         .lines()
@@ -270,11 +270,11 @@ fn read_log(path: &Path) -> Vec<Value> {
         .collect()
 }
 
-fn sched(v: &Value) -> u64 {
+pub(crate) fn sched(v: &Value) -> u64 {
     v["schedule_seq"].as_u64().unwrap_or(u64::MAX)
 }
 
-const PLACE: u64 = u32::MAX as u64;
+pub(crate) const PLACE: u64 = u32::MAX as u64;
 
 /// Schedule numbers of the distinct commands the simulator took in, in order: executed,
 /// dropped, refused or crashed on (a repeat it recognised as such is not counted).
@@ -326,7 +326,7 @@ fn tolerance() -> f64 {
 }
 
 /// Distances from `from` by BFS over the successor lists.
-fn bfs(g: &Graph, from: u32) -> Vec<u32> {
+pub(crate) fn bfs(g: &Graph, from: u32) -> Vec<u32> {
     let mut dist = vec![u32::MAX; g.num_configs()];
     let mut q = VecDeque::from([from]);
     dist[from as usize] = 0;
@@ -342,7 +342,7 @@ fn bfs(g: &Graph, from: u32) -> Vec<u32> {
 }
 
 /// A pair whose shortest plan has exactly `steps` steps (BFS from configuration 0 on).
-fn pair_at(steps: u32) -> (u32, u32) {
+pub(crate) fn pair_at(steps: u32) -> (u32, u32) {
     let g = &default_graph().graph;
     for from in 0..g.num_configs() as u32 {
         let d = bfs(g, from);
@@ -666,7 +666,7 @@ fn an_operator_estop_mid_motion_halts_the_run_in_place() {
     );
 }
 
-fn bin(name: &str, env: &str) -> PathBuf {
+pub(crate) fn bin(name: &str, env: &str) -> PathBuf {
     e2e_tests::workspace_bin(name, env)
 }
 

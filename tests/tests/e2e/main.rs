@@ -5,6 +5,8 @@
 //! * [`server`]: `planner serve` with real clients and signals;
 //! * [`bridge`]: the planner server, the bridge and the simulated controller as three
 //!   processes;
+//! * [`executor`]: `gripper-bridge executor` with the server and the simulator, driven by
+//!   its command-line clients: goals, progress, cancel, resume, faults;
 //! * [`demo`]: `planner demo`, run to success and interrupted.
 //!
 //! # Binaries
@@ -29,4 +31,5 @@
 mod bridge;
 mod build_cli;
 mod demo;
+mod executor;
 mod server;
