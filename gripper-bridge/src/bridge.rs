@@ -700,8 +700,7 @@ impl<C: Controller> Executor<C> {
         });
         let (mut moving_status, mut confirmed) = (None, false);
         let mut backoff = Backoff::new(POLL);
-        while sent_at.elapsed() < self.opts.ack_timeout && !(confirmed && moving_status.is_some())
-        {
+        while sent_at.elapsed() < self.opts.ack_timeout && !(confirmed && moving_status.is_some()) {
             match self.controller.try_ack() {
                 Ok(Some(ack)) if ack.session == self.session => {
                     let status = ack.validate().ok().map(|(s, _)| s);

@@ -165,13 +165,21 @@ pub fn executor(a: ExecutorArgs) -> Result<Exit> {
 
 fn connect(name: &str, timeout_ms: u64) -> Result<ExecutorClient> {
     ExecutorClient::connect(name, Duration::from_millis(timeout_ms)).map_err(|e| {
-        anyhow::Error::new(Failure::new(Exit::Unreachable, "no_executor", e.to_string()))
+        anyhow::Error::new(Failure::new(
+            Exit::Unreachable,
+            "no_executor",
+            e.to_string(),
+        ))
     })
 }
 
 fn request(client: &mut ExecutorClient, r: ExecRequest) -> Result<ExecReply> {
     client.request(r).map_err(|e| {
-        anyhow::Error::new(Failure::new(Exit::Unreachable, "connection_lost", e.to_string()))
+        anyhow::Error::new(Failure::new(
+            Exit::Unreachable,
+            "connection_lost",
+            e.to_string(),
+        ))
     })
 }
 
@@ -193,9 +201,8 @@ fn config(v: u32) -> Value {
 
 /// The JSON of a reply: the executor's state and its last goal.
 fn reply_json(r: &ExecReply) -> Value {
-    let pose = (r.flags & reply_flags::POSE_KNOWN != 0).then(|| {
-        json!({"base_face": r.base_face, "x": r.x, "y": r.y, "theta": r.theta})
-    });
+    let pose = (r.flags & reply_flags::POSE_KNOWN != 0)
+        .then(|| json!({"base_face": r.base_face, "x": r.x, "y": r.y, "theta": r.theta}));
     json!({
         "status": ReplyStatus::from_u32(r.status).map_or("unknown", ReplyStatus::name),
         "state": ExecState::from_u32(r.state).map_or("unknown", ExecState::name),
@@ -222,9 +229,7 @@ fn reply_json(r: &ExecReply) -> Value {
 fn refused(r: &ExecReply) -> anyhow::Error {
     let status = ReplyStatus::from_u32(r.status).unwrap_or(ReplyStatus::BadRequest);
     let exit = match status {
-        ReplyStatus::Busy | ReplyStatus::NotRunning | ReplyStatus::NothingToResume => {
-            Exit::NoPlan
-        }
+        ReplyStatus::Busy | ReplyStatus::NotRunning | ReplyStatus::NothingToResume => Exit::NoPlan,
         _ => Exit::BadInput,
     };
     let text = r.text().unwrap_or("");
@@ -237,9 +242,8 @@ fn refused(r: &ExecReply) -> anyhow::Error {
 
 /// The JSON of a progress message (with its latency, measured here).
 fn progress_json(p: &ExecProgress, latency_us: f64) -> Value {
-    let pose = (p.flags & progress_flags::POSE_KNOWN != 0).then(|| {
-        json!({"base_face": p.base_face, "x": p.x, "y": p.y, "theta": p.theta})
-    });
+    let pose = (p.flags & progress_flags::POSE_KNOWN != 0)
+        .then(|| json!({"base_face": p.base_face, "x": p.x, "y": p.y, "theta": p.theta}));
     let mut v = json!({
         "kind": ProgressKind::from_u32(p.kind).map_or("unknown", ProgressKind::name),
         "goal_id": p.goal_id,

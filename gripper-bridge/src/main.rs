@@ -24,8 +24,8 @@ use planner_core::graph_file::Graph;
 use planner_core::search::Searcher;
 use planner_core::{Gripper, Polyhedron};
 use planner_server::transport::{quiet_ipc_logs, DEFAULT_SERVICE};
-use schemas::ipc::PlanStep;
 use schemas::executor::{Outcome, Reason};
+use schemas::ipc::PlanStep;
 use serde_json::json;
 
 /// Executes in-hand manipulation plans on a (simulated) reconfigurable gripper.

@@ -192,9 +192,8 @@ impl PlannerLink {
                 info.graph_hash
             )));
         }
-        let model = ObjectModel::from_meta(&graph.meta().object).map_err(|e| {
-            RunError::Graph(format!("the graph's object is not a valid mesh: {e}"))
-        })?;
+        let model = ObjectModel::from_meta(&graph.meta().object)
+            .map_err(|e| RunError::Graph(format!("the graph's object is not a valid mesh: {e}")))?;
         let gripper = graph.meta().gripper.clone();
         Ok(PlannerLink {
             client,
@@ -308,7 +307,8 @@ pub fn run(
         Start::Plan { .. } => None,
     };
     let setup_start = Instant::now();
-    let mut link = PlannerLink::connect(&opts.service, opts.graph.as_deref(), opts.connect_timeout)?;
+    let mut link =
+        PlannerLink::connect(&opts.service, opts.graph.as_deref(), opts.connect_timeout)?;
     let exec = ExecOptions {
         ack_timeout: opts.ack_timeout,
         heartbeat_timeout: opts.heartbeat_timeout,

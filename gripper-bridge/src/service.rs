@@ -53,8 +53,7 @@ use thiserror::Error;
 
 use crate::bridge::{Event, ExecOptions, Executor, PlanContext, RunReport};
 use crate::exec_ipc::{
-    create_request_service, ipc_err, notify_service, progress_service, wake_service,
-    ExecIpcError,
+    create_request_service, ipc_err, notify_service, progress_service, wake_service, ExecIpcError,
 };
 use crate::run::{connect_controller, PlannerLink, RunError};
 use crate::transport::IpcController;
@@ -247,15 +246,13 @@ pub fn serve(
         );
         std::thread::Builder::new()
             .name("executor-run".into())
-            .spawn(move || {
-                match Worker::start(&opts, shared, cancel, count) {
-                    Ok(mut w) => {
-                        let _ = ready_tx.send(Ok(()));
-                        w.run(&jobs_rx, &shutdown);
-                    }
-                    Err(e) => {
-                        let _ = ready_tx.send(Err(e));
-                    }
+            .spawn(move || match Worker::start(&opts, shared, cancel, count) {
+                Ok(mut w) => {
+                    let _ = ready_tx.send(Ok(()));
+                    w.run(&jobs_rx, &shutdown);
+                }
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e));
                 }
             })
             .map_err(|e| ServiceError::RunThread(e.to_string()))?
@@ -481,7 +478,8 @@ struct ProgressOut {
 
 impl ProgressOut {
     fn open(name: &str, count: Arc<AtomicU64>) -> Result<ProgressOut, ExecIpcError> {
-        let node = create_node("gripper-executor-progress").map_err(|e| ipc_err(name, "node", e))?;
+        let node =
+            create_node("gripper-executor-progress").map_err(|e| ipc_err(name, "node", e))?;
         let service = progress_service(&node, name)?;
         let publisher = service
             .publisher_builder()
@@ -583,7 +581,13 @@ impl Worker {
                 Some(x) => x,
                 None => {
                     // The request thread checked; this is only a safety net.
-                    self.finish_early(goal_id, received, Outcome::Failed, Some(Reason::StartState), "nothing to resume");
+                    self.finish_early(
+                        goal_id,
+                        received,
+                        Outcome::Failed,
+                        Some(Reason::StartState),
+                        "nothing to resume",
+                    );
                     return;
                 }
             },
@@ -596,14 +600,26 @@ impl Worker {
                 Ok(ctx) => (ctx, 0),
                 Err(e) => {
                     let text = format!("{e}: {}", source_text(&e));
-                    self.finish_early(goal_id, received, Outcome::Failed, Some(Reason::Planner), &text);
+                    self.finish_early(
+                        goal_id,
+                        received,
+                        Outcome::Failed,
+                        Some(Reason::Planner),
+                        &text,
+                    );
                     return;
                 }
             },
         };
         if self.cancel.load(Ordering::SeqCst) {
             self.last = Some((ctx, completed));
-            self.finish_early(goal_id, received, Outcome::Cancelled, None, "cancelled before the first command");
+            self.finish_early(
+                goal_id,
+                received,
+                Outcome::Cancelled,
+                None,
+                "cancelled before the first command",
+            );
             return;
         }
         let mut planned = message(ProgressKind::Planned, goal_id, received);

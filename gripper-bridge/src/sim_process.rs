@@ -115,8 +115,7 @@ impl Loop<'_> {
             // A Halt may arrive while this moves; anything else waits its turn.
             if let Some(cmd) = self.ep.try_command()? {
                 self.stats.received += 1;
-                if cmd.validate() == Ok(CommandKind::Halt) && cmd.session == job.command.session
-                {
+                if cmd.validate() == Ok(CommandKind::Halt) && cmd.session == job.command.session {
                     halt = Some(cmd);
                 } else {
                     self.pending.push_back(cmd);

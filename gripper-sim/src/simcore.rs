@@ -27,8 +27,7 @@ use std::time::Duration;
 
 use schemas::controller::{
     flags, Ack, AckStatus, Command, CommandKind, FaultCode, PinState, State,
-    CONTROLLER_PROTOCOL_VERSION,
-    MAX_REPORTED_PINS,
+    CONTROLLER_PROTOCOL_VERSION, MAX_REPORTED_PINS,
 };
 use serde_json::json;
 

@@ -203,11 +203,7 @@ fn check_version(v: u32) -> Result<(), ExecWireError> {
     }
 }
 
-fn code<T>(
-    field: &'static str,
-    v: u32,
-    f: impl Fn(u32) -> Option<T>,
-) -> Result<T, ExecWireError> {
+fn code<T>(field: &'static str, v: u32, f: impl Fn(u32) -> Option<T>) -> Result<T, ExecWireError> {
     f(v).ok_or(ExecWireError::UnknownCode(field, v))
 }
 
@@ -231,7 +227,9 @@ impl ExecRequest {
         let start = code("start kind", self.start_kind, StartKind::from_u32)?;
         let goal = code("goal kind", self.goal_kind, GoalKind::from_u32)?;
         if self.flags & !request_flags::ALL != 0 {
-            return Err(ExecWireError::UnknownFlags(self.flags & !request_flags::ALL));
+            return Err(ExecWireError::UnknownFlags(
+                self.flags & !request_flags::ALL,
+            ));
         }
         let finite = |name: &'static str, v: f64| {
             if v.is_finite() {
@@ -609,7 +607,9 @@ impl ExecProgress {
         let outcome = optional("outcome", self.outcome, Outcome::from_u32)?;
         let reason = optional("reason", self.reason, Reason::from_u32)?;
         if self.flags & !progress_flags::ALL != 0 {
-            return Err(ExecWireError::UnknownFlags(self.flags & !progress_flags::ALL));
+            return Err(ExecWireError::UnknownFlags(
+                self.flags & !progress_flags::ALL,
+            ));
         }
         if self.text().is_none() {
             return Err(ExecWireError::BadText);
@@ -632,7 +632,10 @@ mod tests {
         // Pod refuses padding; the sizes pin the wire format down.
         assert_eq!(core::mem::size_of::<ExecRequest>(), 144);
         assert_eq!(core::mem::size_of::<ExecReply>(), 112 + REPLY_TEXT_LEN);
-        assert_eq!(core::mem::size_of::<ExecProgress>(), 136 + PROGRESS_TEXT_LEN);
+        assert_eq!(
+            core::mem::size_of::<ExecProgress>(),
+            136 + PROGRESS_TEXT_LEN
+        );
     }
 
     #[test]
@@ -668,10 +671,7 @@ mod tests {
         );
         r.start_kind = StartKind::Observed as u32;
         r.observed_dx = -1.0;
-        assert_eq!(
-            r.validate(),
-            Err(ExecWireError::BadNumber("observed_dx"))
-        );
+        assert_eq!(r.validate(), Err(ExecWireError::BadNumber("observed_dx")));
         r.observed_dx = 0.1;
         r.flags = 8;
         assert_eq!(r.validate(), Err(ExecWireError::UnknownFlags(8)));
@@ -700,7 +700,10 @@ mod tests {
         r.outcome = Outcome::Failed as u32;
         r.reason = Reason::EStop as u32;
         let d = r.validate().expect("valid");
-        assert_eq!((d.outcome, d.reason), (Some(Outcome::Failed), Some(Reason::EStop)));
+        assert_eq!(
+            (d.outcome, d.reason),
+            (Some(Outcome::Failed), Some(Reason::EStop))
+        );
         r.text_len = REPLY_TEXT_LEN as u32 + 1;
         assert_eq!(r.validate(), Err(ExecWireError::BadText));
         r.set_text(&"é".repeat(300));

@@ -14,8 +14,7 @@ use std::time::{Duration, Instant};
 use e2e_tests::serial;
 use gripper_bridge::exec_ipc::{ExecutorClient, ProgressWatch};
 use schemas::executor::{
-    ExecProgress, ExecRequest, GoalKind, Outcome, ProgressKind, ReplyStatus, RequestKind,
-    StartKind,
+    ExecProgress, ExecRequest, GoalKind, Outcome, ProgressKind, ReplyStatus, RequestKind, StartKind,
 };
 use serde_json::Value;
 
@@ -57,7 +56,10 @@ impl Cell {
             if let Some(s) = exec.try_exit() {
                 panic!("executor exited early ({s}): {}", exec.stderr());
             }
-            assert!(start.elapsed() < Duration::from_secs(10), "executor did not come up");
+            assert!(
+                start.elapsed() < Duration::from_secs(10),
+                "executor did not come up"
+            );
             std::thread::sleep(Duration::from_millis(5));
         }
         Cell {
@@ -140,7 +142,11 @@ fn kinds(lines: &[Value]) -> Vec<String> {
 fn assert_goal_sequence(lines: &[Value], steps: u64, placed: bool) -> Vec<u64> {
     let first = lines[0]["msg_seq"].as_u64().expect("msg_seq");
     for (i, l) in lines.iter().enumerate() {
-        assert_eq!(l["msg_seq"].as_u64(), Some(first + i as u64), "a gap before {l}");
+        assert_eq!(
+            l["msg_seq"].as_u64(),
+            Some(first + i as u64),
+            "a gap before {l}"
+        );
         assert_eq!(l["goal_id"], lines[0]["goal_id"]);
     }
     let mut want = vec!["accepted", "planned"];
@@ -157,13 +163,26 @@ fn assert_goal_sequence(lines: &[Value], steps: u64, placed: bool) -> Vec<u64> {
     want.push("finished");
     assert_eq!(kinds(lines), want);
     assert_eq!(lines[1]["steps"].as_u64(), Some(steps));
-    let sent: Vec<&Value> = lines.iter().filter(|l| l["kind"] == "command_sent").collect();
-    let phases: Vec<u64> = sent.iter().map(|l| l["phase"].as_u64().unwrap_or(0)).collect();
+    let sent: Vec<&Value> = lines
+        .iter()
+        .filter(|l| l["kind"] == "command_sent")
+        .collect();
+    let phases: Vec<u64> = sent
+        .iter()
+        .map(|l| l["phase"].as_u64().unwrap_or(0))
+        .collect();
     let per_step = [1, 2, 3, 4, 4];
-    assert_eq!(phases, per_step.repeat(steps as usize), "one message per phase, in order");
+    assert_eq!(
+        phases,
+        per_step.repeat(steps as usize),
+        "one message per phase, in order"
+    );
     let seqs: Vec<u64> = sent.iter().map(|l| sched(l)).collect();
     assert_eq!(seqs, (0..5 * steps).collect::<Vec<_>>());
-    let cmd: Vec<u64> = sent.iter().map(|l| l["command_seq"].as_u64().unwrap_or(0)).collect();
+    let cmd: Vec<u64> = sent
+        .iter()
+        .map(|l| l["command_seq"].as_u64().unwrap_or(0))
+        .collect();
     assert!(cmd.windows(2).all(|w| w[1] == w[0] + 1), "{cmd:?}");
     for l in lines.iter().filter(|l| l["kind"] == "command_done") {
         assert!(l["pose"].is_object(), "the simulator reports the pose: {l}");
@@ -193,10 +212,21 @@ fn a_whole_plan_reports_every_phase_in_order_and_a_second_goal_starts_where_the_
     let watcher = cell.spawn(&["watch", "--json", "--until-finished"], "watch");
     let start = Instant::now();
     while !watcher.stderr().contains("watching") {
-        assert!(start.elapsed() < Duration::from_secs(10), "watch did not start");
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "watch did not start"
+        );
         std::thread::sleep(Duration::from_millis(5));
     }
-    let (st, lines, err) = cell.cli(&["submit", "--from", &s(from), "--to", &s(to), "--wait", "--json"]);
+    let (st, lines, err) = cell.cli(&[
+        "submit",
+        "--from",
+        &s(from),
+        "--to",
+        &s(to),
+        "--wait",
+        "--json",
+    ]);
     assert!(st.success(), "{err}");
     let last = lines.last().expect("lines");
     assert_eq!(last["outcome"], "succeeded", "{last}");
@@ -210,7 +240,11 @@ fn a_whole_plan_reports_every_phase_in_order_and_a_second_goal_starts_where_the_
     let (wst, watched, _) = finish(watcher);
     assert!(wst.success());
     let ids = |v: &[Value]| v.iter().map(|l| l["msg_seq"].clone()).collect::<Vec<_>>();
-    assert_eq!(ids(&watched), ids(&lines), "the watcher lost or reordered nothing");
+    assert_eq!(
+        ids(&watched),
+        ids(&lines),
+        "the watcher lost or reordered nothing"
+    );
     let status = cell.status();
     assert_eq!(status["outcome"], "succeeded");
     assert_eq!(status["configuration"].as_u64(), Some(to as u64));
@@ -218,14 +252,24 @@ fn a_whole_plan_reports_every_phase_in_order_and_a_second_goal_starts_where_the_
     // A second goal without a start: from where the first left the object, no Place.
     let g = &default_graph().graph;
     let d = bfs(g, to);
-    let next = d.iter().position(|&x| x == 2).expect("a configuration 2 steps on") as u32;
+    let next = d
+        .iter()
+        .position(|&x| x == 2)
+        .expect("a configuration 2 steps on") as u32;
     let (st, lines2, err) = cell.cli(&["submit", "--to", &s(next), "--wait", "--json"]);
     assert!(st.success(), "{err}");
-    assert_eq!(lines2[1]["from"].as_u64(), Some(to as u64), "planned from the first goal");
+    assert_eq!(
+        lines2[1]["from"].as_u64(),
+        Some(to as u64),
+        "planned from the first goal"
+    );
     assert_goal_sequence(&lines2, 2, false);
     assert_eq!(
         lines2[0]["msg_seq"].as_u64(),
-        lines.last().and_then(|l| l["msg_seq"].as_u64()).map(|n| n + 1),
+        lines
+            .last()
+            .and_then(|l| l["msg_seq"].as_u64())
+            .map(|n| n + 1),
         "the executor numbers its messages across goals"
     );
     let log = read_log(&cell.log);
@@ -261,13 +305,21 @@ fn wait_for(
     let start = Instant::now();
     loop {
         let left = timeout.saturating_sub(start.elapsed());
-        assert!(!left.is_zero(), "no such message of goal {goal} within {timeout:?}");
+        assert!(
+            !left.is_zero(),
+            "no such message of goal {goal} within {timeout:?}"
+        );
         if let Some(p) = w.next(left).expect("progress") {
             if p.goal_id == goal && pred(&p) {
                 return p;
             }
         }
     }
+}
+
+/// The schedule number of a command of `gripper-bridge schedule`.
+fn seq_of(c: &Value) -> u64 {
+    c["seq"].as_u64().unwrap_or(u64::MAX)
 }
 
 fn finished(p: &ExecProgress) -> bool {
@@ -286,23 +338,39 @@ fn a_cancel_in_each_phase_holds_still_and_a_resume_runs_to_success() {
         .expect("schedule");
     let schedule: Value = serde_json::from_slice(&out.stdout).expect("schedule JSON");
     let commands = schedule["commands"].as_array().expect("commands").clone();
-    // In each phase, the first moving command after the previous target.
-    let mut targets = Vec::new();
+    // In each phase, the longest command after the previous target (a zero-length one
+    // cannot be caught moving).
+    let mut targets: Vec<Value> = Vec::new();
     for phase in 1..=4u64 {
-        let after = targets.last().map_or(-1, |c: &Value| sched(c) as i64);
+        let after = targets.last().map_or(-1, |c| seq_of(c) as i64);
         let c = commands
             .iter()
-            .find(|c| {
-                c["phase_number"].as_u64() == Some(phase)
-                    && c["duration"].as_f64() > Some(0.1)
-                    && sched(c) as i64 > after
+            .filter(|c| c["phase_number"].as_u64() == Some(phase) && seq_of(c) as i64 > after)
+            .max_by(|a, b| {
+                a["duration"]
+                    .as_f64()
+                    .unwrap_or(0.0)
+                    .total_cmp(&b["duration"].as_f64().unwrap_or(0.0))
             })
-            .expect("a moving command in the phase")
+            .filter(|c| c["duration"].as_f64() > Some(0.0))
+            .unwrap_or_else(|| panic!("no moving command in phase {phase}: {commands:?}"))
             .clone();
         targets.push(c);
     }
-    // A fifth of real time: the shortest target (a jaw opening) moves for ~50 ms.
-    let cell = Cell::new("cancel", &[], 0.2);
+    // Slow enough that the shortest target moves for at least 60 ms.
+    let shortest = targets
+        .iter()
+        .filter_map(|c| c["duration"].as_f64())
+        .fold(f64::INFINITY, f64::min);
+    let scale = (0.06 / shortest).clamp(0.1, 1.0);
+    eprintln!(
+        "cancel targets (schedule seq, nominal s): {:?} at time scale {scale:.3}",
+        targets
+            .iter()
+            .map(|c| (seq_of(c), c["duration"].as_f64().unwrap_or(0.0)))
+            .collect::<Vec<_>>()
+    );
+    let cell = Cell::new("cancel", &[], scale);
     let mut client = cell.client();
     let mut watch = ProgressWatch::open(&cell.name).expect("watch");
     let mut r = ExecRequest::new(RequestKind::Submit);
@@ -317,18 +385,28 @@ fn a_cancel_in_each_phase_holds_still_and_a_resume_runs_to_success() {
         }
         assert_eq!(reply.status, ReplyStatus::Ok as u32, "{:?}", reply.text());
         let goal = reply.goal_id;
-        let at = sched(target) as u32;
+        let at = seq_of(target) as u32;
         wait_for(&mut watch, goal, Duration::from_secs(20), |p| {
             p.kind == ProgressKind::CommandSent as u32 && p.schedule_seq == at
         });
+        // Into the motion by about a third of it, so that it has moved and has not ended.
+        let real = target["duration"].as_f64().unwrap_or(0.0) * scale;
+        std::thread::sleep(Duration::from_secs_f64(real * 0.35));
         let c = client.simple(RequestKind::Cancel).expect("cancel");
         assert_eq!(c.status, ReplyStatus::Ok as u32);
         let end = wait_for(&mut watch, goal, Duration::from_secs(5), finished);
         let phase = target["phase_number"].as_u64().unwrap_or(0) as u32;
         assert_eq!(end.outcome, Outcome::Cancelled as u32);
         assert_eq!(end.reason, 0);
-        assert_eq!((end.step, end.phase, end.schedule_seq), (target["step"].as_u64().unwrap_or(0) as u32, phase, at));
-        assert!(end.text().unwrap_or("").contains("halted"), "{:?}", end.text());
+        assert_eq!(
+            (end.step, end.phase, end.schedule_seq),
+            (target["step"].as_u64().unwrap_or(0) as u32, phase, at)
+        );
+        assert!(
+            end.text().unwrap_or("").contains("halted"),
+            "{:?}",
+            end.text()
+        );
 
         // The safe state: held where the Halt stopped it, and nothing moves after.
         let s1 = cell.status();
@@ -345,8 +423,15 @@ fn a_cancel_in_each_phase_holds_still_and_a_resume_runs_to_success() {
             .iter()
             .rposition(|l| l["action"] == "halted" && sched(l) == at as u64)
             .expect("the simulator halted the target command");
-        let after: Vec<&str> = log[h + 1..].iter().filter_map(|l| l["action"].as_str()).collect();
-        assert_eq!(after, ["halt"], "nothing but the Halt after the halted command");
+        let after: Vec<&str> = log[h + 1..]
+            .iter()
+            .filter_map(|l| l["action"].as_str())
+            .collect();
+        assert_eq!(
+            after,
+            ["halt"],
+            "nothing but the Halt after the halted command"
+        );
         assert_eq!(log[h]["jaw"], s2["controller_jaw"], "held where it stopped");
         assert_eq!(log[h]["pose"], s2["controller_pose"]);
         if target["kind"] == "jaw" {
@@ -361,7 +446,10 @@ fn a_cancel_in_each_phase_holds_still_and_a_resume_runs_to_success() {
                 began["jaw"].as_f64().unwrap_or(f64::NAN),
                 target["to"].as_f64().unwrap_or(f64::NAN),
             );
-            assert!((j - a) * (j - b) < 0.0, "jaw {j} not strictly between {a} and {b}");
+            assert!(
+                (j - a) * (j - b) < 0.0,
+                "jaw {j} not strictly between {a} and {b}"
+            );
         }
     }
     let reply = client.simple(RequestKind::Resume).expect("resume");
@@ -381,7 +469,10 @@ fn run_goal(cell: &Cell, args: &[&str]) -> (Option<i32>, Value) {
     let mut a = args.to_vec();
     a.extend(["--wait", "--json"]);
     let (st, lines, err) = cell.cli(&a);
-    let last = lines.last().cloned().unwrap_or_else(|| panic!("no output: {err}"));
+    let last = lines
+        .last()
+        .cloned()
+        .unwrap_or_else(|| panic!("no output: {err}"));
     (st.code(), last)
 }
 
@@ -397,9 +488,20 @@ fn faults_in_the_simulator_reach_the_result_with_their_reason() {
     );
     let (code, last) = run_goal(&cell, &["submit", "--from", &s(from), "--to", &s(to)]);
     assert_eq!(code, Some(1));
-    assert_eq!((&last["outcome"], &last["reason"]), (&"failed".into(), &"rejected_command".into()), "{last}");
-    assert_eq!((last["step"].as_u64(), last["phase"].as_u64()), (Some(1), Some(3)));
-    for (reason, step, seq) in [("controller_timeout", 2, 6), ("e_stop", 2, 8), ("pose_mismatch", 3, 14)] {
+    assert_eq!(
+        (&last["outcome"], &last["reason"]),
+        (&"failed".into(), &"rejected_command".into()),
+        "{last}"
+    );
+    assert_eq!(
+        (last["step"].as_u64(), last["phase"].as_u64()),
+        (Some(1), Some(3))
+    );
+    for (reason, step, seq) in [
+        ("controller_timeout", 2, 6),
+        ("e_stop", 2, 8),
+        ("pose_mismatch", 3, 14),
+    ] {
         if reason == "pose_mismatch" {
             // The injected e-stop stays pressed for 100 ms.
             std::thread::sleep(Duration::from_millis(200));
@@ -424,10 +526,20 @@ fn faults_in_the_simulator_reach_the_result_with_their_reason() {
     // No plan: the planner's reason.
     let g = &default_graph().graph;
     let d = bfs(g, from);
-    let unreachable = d.iter().position(|&x| x == u32::MAX).expect("an unreachable one") as u32;
-    let (code, last) = run_goal(&cell, &["submit", "--from", &s(from), "--to", &s(unreachable)]);
+    let unreachable = d
+        .iter()
+        .position(|&x| x == u32::MAX)
+        .expect("an unreachable one") as u32;
+    let (code, last) = run_goal(
+        &cell,
+        &["submit", "--from", &s(from), "--to", &s(unreachable)],
+    );
     assert_eq!(code, Some(1));
-    assert_eq!((&last["outcome"], &last["reason"]), (&"failed".into(), &"planner".into()), "{last}");
+    assert_eq!(
+        (&last["outcome"], &last["reason"]),
+        (&"failed".into(), &"planner".into()),
+        "{last}"
+    );
 }
 
 #[test]
@@ -437,12 +549,23 @@ fn a_client_that_goes_away_does_not_stop_the_run_and_concurrent_submits_get_one_
     // A twentieth of real time: a 2-step plan runs for about 0.7 s.
     let cell = Cell::new("clients", &[], 0.05);
     let waiting = cell.spawn(
-        &["submit", "--from", &s(from), "--to", &s(to), "--wait", "--json"],
+        &[
+            "submit",
+            "--from",
+            &s(from),
+            "--to",
+            &s(to),
+            "--wait",
+            "--json",
+        ],
         "waiting",
     );
     let start = Instant::now();
     while cell.status()["state"] != "running" {
-        assert!(start.elapsed() < Duration::from_secs(10), "the goal did not start");
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "the goal did not start"
+        );
     }
     drop(waiting); // SIGKILL, mid-run
     let status = cell.idle(Duration::from_secs(20));
@@ -452,16 +575,27 @@ fn a_client_that_goes_away_does_not_stop_the_run_and_concurrent_submits_get_one_
     // Two submits at once: one accepted, the other told the executor is busy.
     let g = &default_graph().graph;
     let d = bfs(g, to);
-    let next = d.iter().position(|&x| x == 2).expect("a configuration 2 steps on") as u32;
+    let next = d
+        .iter()
+        .position(|&x| x == 2)
+        .expect("a configuration 2 steps on") as u32;
     let args = ["submit", "--to", &s(next), "--json"];
     let (a, b) = (cell.spawn(&args, "a"), cell.spawn(&args, "b"));
     let (ra, rb) = (finish(a), finish(b));
     let mut answers: Vec<(Option<i32>, String)> = [ra, rb]
         .iter()
-        .map(|(st, lines, _)| (st.code(), lines[0]["status"].as_str().unwrap_or("?").to_string()))
+        .map(|(st, lines, _)| {
+            (
+                st.code(),
+                lines[0]["status"].as_str().unwrap_or("?").to_string(),
+            )
+        })
         .collect();
     answers.sort();
-    assert_eq!(answers, [(Some(0), "ok".to_string()), (Some(1), "busy".to_string())]);
+    assert_eq!(
+        answers,
+        [(Some(0), "ok".to_string()), (Some(1), "busy".to_string())]
+    );
     // The command-line cancel says where it stopped; a resume finishes the goal.
     let (st, lines, err) = cell.cli(&["cancel", "--json"]);
     assert!(st.success(), "{err}");
