@@ -10,13 +10,13 @@
 //! 3. Within a session: a repeat of the last seq is acknowledged again as
 //!    [`AckStatus::Duplicate`] and not executed; an older seq is ignored; a gap is refused
 //!    ([`FaultCode::SequenceGap`]).
-//! 4. While the e-stop is pressed every command is answered [`AckStatus::EStop`]; after a
+//! 4. A [`CommandKind::Halt`] is obeyed in every case (it moves nothing): it is
+//!    acknowledged Done and latches the session. One that arrives during a motion stops
+//!    that motion first ([`SimCore::halt`]; the process loop looks for it).
+//! 5. While the e-stop is pressed every command is answered [`AckStatus::EStop`]; after a
 //!    refusal or an e-stop, every further command of the session is refused
 //!    ([`FaultCode::Latched`]): the controller holds where it is.
-//! 4a. A [`CommandKind::Halt`] is obeyed in every case (it moves nothing): it is
-//!     acknowledged Done and latches the session. One that arrives during a motion
-//!     stops that motion first ([`SimCore::halt`]; the process loop looks for it).
-//! 5. Otherwise the motion is simulated; a fault refuses it (nothing moves), else it
+//! 6. Otherwise the motion is simulated; a fault refuses it (nothing moves), else it
 //!    becomes a [`Job`] that the caller plays out and hands back to [`SimCore::finish`].
 //!
 //! Fault injection ([`FaultPlan`]) acts on the schedule number of a command, so that a
