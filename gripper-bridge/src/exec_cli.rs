@@ -274,6 +274,8 @@ fn progress_line(p: &ExecProgress) -> String {
     let kind = ProgressKind::from_u32(p.kind).map_or("unknown", ProgressKind::name);
     let at = format!("goal {} #{}", p.goal_id, p.msg_seq);
     match ProgressKind::from_u32(p.kind) {
+        Some(ProgressKind::Accepted) => format!("{at} accepted"),
+        Some(ProgressKind::Placed) => format!("{at} placed the object at {}", p.to_config),
         Some(ProgressKind::Planned) => format!(
             "{at} planned: {} steps {} -> {}",
             p.steps, p.from_config, p.to_config
