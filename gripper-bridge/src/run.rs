@@ -11,13 +11,16 @@
 //! configuration that captures the whole box, and the run captures the object with it
 //! before the plan's first step.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use gripper_sim::geometry::ObjectModel;
 use planner_core::graph_file::Graph;
-use planner_server::client::{ClientError, PlannerClient};
-use schemas::ipc::{Goal, PoseBox, Start as WireStart};
+use planner_core::Gripper;
+use planner_server::client::{ClientError, PlannerClient, ServerInfo};
+use schemas::ipc::{self, Goal, PoseBox};
 use thiserror::Error;
 
 use crate::bridge::{Event, ExecOptions, Executor, PlanContext, RunRecord, RunReport};
@@ -72,6 +75,9 @@ pub struct RunOptions {
     pub heartbeat_timeout: Duration,
     /// How long to wait for the planner and the controller.
     pub connect_timeout: Duration,
+    /// Once set, the run stops in the safe state ([`Executor::set_cancel`]);
+    /// `gripper-bridge run` sets it on SIGINT/SIGTERM.
+    pub cancel: Option<Arc<AtomicBool>>,
 }
 
 /// A finished run (succeeded or failed: see [`RunReport::failure`]).
@@ -110,12 +116,12 @@ pub enum RunError {
         source: ClientError,
     },
     /// The planner found no plan.
-    #[error("no plan from {} to {to}", start_name(*from))]
+    #[error("no plan from {from} to {to}")]
     NoPlan {
-        /// Start ([`crate::schedule::NO_CONFIG`] for an observed box).
-        from: u32,
+        /// Start.
+        from: String,
         /// Goal.
-        to: u32,
+        to: String,
         /// The planner's answer.
         #[source]
         source: ClientError,
@@ -149,14 +155,6 @@ pub enum RunError {
     },
 }
 
-fn start_name(from: u32) -> String {
-    if from == crate::schedule::NO_CONFIG {
-        "the observed pose".into()
-    } else {
-        from.to_string()
-    }
-}
-
 /// Progress of a run, as it happens.
 pub enum Progress<'a> {
     /// The plan is known and execution starts after `completed` steps.
@@ -168,6 +166,157 @@ pub enum Progress<'a> {
     },
     /// An executor event.
     Event(&'a Event<'a>),
+}
+
+/// The planner side of a run: a client of the planner service, and the object and
+/// gripper of the graph it serves (read from the graph file, checked against the server's
+/// hash). `gripper-bridge run` makes one per run, the executor one for its lifetime.
+pub struct PlannerLink {
+    /// The client.
+    pub client: PlannerClient,
+    /// What the server said about itself when connecting.
+    pub info: ServerInfo,
+    /// The gripper of the graph.
+    pub gripper: Gripper,
+    /// The object of the graph.
+    pub model: ObjectModel,
+    service: String,
+}
+
+impl PlannerLink {
+    /// Connects to the planner service and opens the graph it serves (`graph`, or the
+    /// file the server names), waiting up to `timeout` for the server.
+    pub fn connect(
+        service: &str,
+        graph: Option<&Path>,
+        timeout: Duration,
+    ) -> Result<PlannerLink, RunError> {
+        let planner_err = |source: ClientError| RunError::Planner {
+            service: service.to_string(),
+            source,
+        };
+        let mut client = PlannerClient::connect(service, timeout).map_err(planner_err)?;
+        let info = client.info().map_err(planner_err)?;
+        let graph_path = match (graph, &info.graph_path) {
+            (Some(p), _) => p.to_path_buf(),
+            (None, Some(p)) => p.clone(),
+            (None, None) => {
+                return Err(RunError::Graph(
+                    "the server did not say which graph it serves; pass the graph file".into(),
+                ))
+            }
+        };
+        let graph = Graph::open(&graph_path).map_err(|e| RunError::Graph(e.to_string()))?;
+        if graph.graph_hash() != info.graph_hash {
+            return Err(RunError::Graph(format!(
+                "{} (hash {:016x}) is not the graph the server serves (hash {:016x})",
+                graph_path.display(),
+                graph.graph_hash(),
+                info.graph_hash
+            )));
+        }
+        let model = ObjectModel::from_meta(&graph.meta().object)
+            .map_err(|e| RunError::Graph(format!("the graph's object is not a valid mesh: {e}")))?;
+        let gripper = graph.meta().gripper.clone();
+        Ok(PlannerLink {
+            client,
+            info,
+            gripper,
+            model,
+            service: service.to_string(),
+        })
+    }
+
+    fn planner_err(&self, source: ClientError) -> RunError {
+        RunError::Planner {
+            service: self.service.clone(),
+            source,
+        }
+    }
+
+    /// The plan from `start` to `goal` (robust if asked), ready to execute; from an
+    /// observed box it begins with the capture.
+    pub fn plan(
+        &mut self,
+        start: ipc::Start,
+        goal: Goal,
+        robust: bool,
+    ) -> Result<PlanContext, RunError> {
+        let reply = self
+            .client
+            .plan_from(start, goal, None, robust)
+            .map_err(|source| RunError::NoPlan {
+                from: describe_start(&start),
+                to: describe_goal(&goal),
+                source,
+            })?;
+        let (gripper, model) = (self.gripper.clone(), self.model.clone());
+        Ok(match start {
+            ipc::Start::Config(_) => PlanContext::new(reply.configs, gripper, model),
+            ipc::Start::Observed(_) => PlanContext::with_capture(reply.configs, gripper, model),
+        })
+    }
+
+    /// The plan through the configurations `path` (a recorded plan, which began with a
+    /// capture by `path[0]` if `capture`), ready to execute.
+    pub fn plan_of_path(&mut self, path: &[u32], capture: bool) -> Result<PlanContext, RunError> {
+        let steps = path
+            .iter()
+            .map(|&id| self.client.describe(id).map_err(|e| self.planner_err(e)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let (gripper, model) = (self.gripper.clone(), self.model.clone());
+        Ok(if capture {
+            PlanContext::with_capture(steps, gripper, model)
+        } else {
+            PlanContext::new(steps, gripper, model)
+        })
+    }
+}
+
+/// A start, for messages.
+pub fn describe_start(start: &ipc::Start) -> String {
+    match start {
+        ipc::Start::Config(id) => id.to_string(),
+        ipc::Start::Observed(b) => format!(
+            "the observed pose (base {}, x {}, y {}, θ {} ± {}, {}, {})",
+            b.pose.base_face, b.pose.x, b.pose.y, b.pose.theta, b.dx, b.dy, b.dtheta
+        ),
+    }
+}
+
+/// A goal, for messages.
+pub fn describe_goal(goal: &Goal) -> String {
+    match goal {
+        Goal::Config(id) => id.to_string(),
+        Goal::Pose(p) => format!(
+            "the configuration nearest to (base {}, x {}, y {}, θ {})",
+            p.base_face, p.x, p.y, p.theta
+        ),
+        Goal::Region(b) => format!(
+            "the region (base {}, x {}, y {}, θ {} ± {}, {}, {})",
+            b.pose.base_face, b.pose.x, b.pose.y, b.pose.theta, b.dx, b.dy, b.dtheta
+        ),
+    }
+}
+
+/// Connects to controller `name` and waits for its first state report: an executor ready
+/// to run plans on it.
+pub fn connect_controller(
+    name: &str,
+    exec: ExecOptions,
+) -> Result<Executor<IpcController>, RunError> {
+    let controller_err = |reason: String| RunError::Controller {
+        controller: name.to_string(),
+        reason,
+    };
+    let controller = IpcController::connect(name, exec.connect_timeout)
+        .map_err(|e| controller_err(e.to_string()))?;
+    let mut executor = Executor::new(controller, exec, Instant::now());
+    // The controller's first state report is part of connecting, not of the request.
+    executor
+        .prime()
+        .map_err(|fault| controller_err(format!("it does not report: {fault}")))?;
+    Ok(executor)
 }
 
 /// Runs one plan (see the module docs); `progress` sees the plan and every event.
@@ -184,40 +333,8 @@ pub fn run(
         Start::Plan { .. } | Start::Capture { .. } => None,
     };
     let setup_start = Instant::now();
-    let planner_err = |source: ClientError| RunError::Planner {
-        service: opts.service.clone(),
-        source,
-    };
-    let mut client =
-        PlannerClient::connect(&opts.service, opts.connect_timeout).map_err(planner_err)?;
-    let info = client.info().map_err(planner_err)?;
-    let graph_path = match (&opts.graph, &info.graph_path) {
-        (Some(p), _) => p.clone(),
-        (None, Some(p)) => p.clone(),
-        (None, None) => {
-            return Err(RunError::Graph(
-                "the server did not say which graph it serves; pass the graph file".into(),
-            ))
-        }
-    };
-    let graph = Graph::open(&graph_path).map_err(|e| RunError::Graph(e.to_string()))?;
-    if graph.graph_hash() != info.graph_hash {
-        return Err(RunError::Graph(format!(
-            "{} (hash {:016x}) is not the graph the server serves (hash {:016x})",
-            graph_path.display(),
-            graph.graph_hash(),
-            info.graph_hash
-        )));
-    }
-    let model = ObjectModel::from_meta(&graph.meta().object)
-        .map_err(|e| RunError::Graph(format!("the graph's object is not a valid mesh: {e}")))?;
-    let gripper = graph.meta().gripper.clone();
-    let controller_err = |reason: String| RunError::Controller {
-        controller: opts.controller.clone(),
-        reason,
-    };
-    let controller = IpcController::connect(&opts.controller, opts.connect_timeout)
-        .map_err(|e| controller_err(e.to_string()))?;
+    let mut link =
+        PlannerLink::connect(&opts.service, opts.graph.as_deref(), opts.connect_timeout)?;
     let exec = ExecOptions {
         ack_timeout: opts.ack_timeout,
         heartbeat_timeout: opts.heartbeat_timeout,
@@ -225,29 +342,25 @@ pub fn run(
         force_place: opts.place,
         ..ExecOptions::default()
     };
-    let mut executor = Executor::new(controller, exec, Instant::now());
-    // The controller's first state report is part of connecting, not of the request.
-    executor
-        .prime()
-        .map_err(|fault| controller_err(format!("it does not report: {fault}")))?;
+    let mut executor = connect_controller(&opts.controller, exec)?;
+    if let Some(flag) = &opts.cancel {
+        executor.set_cancel(flag.clone());
+    }
     let setup_ms = setup_start.elapsed().as_secs_f64() * 1e3;
+    let info_hash = link.info.graph_hash;
 
     // The reference instant: the plan request.
     let t0 = Instant::now();
-    let (from, to, plan, completed, capture) = match (&record, start) {
+    let (from, to, ctx, completed, capture) = match (&record, start) {
         (Some(r), _) => {
-            if r.graph_hash != info.graph_hash {
+            if r.graph_hash != info_hash {
                 return Err(RunError::Graph(format!(
                     "the state file's plan is from another graph (hash {:016x})",
                     r.graph_hash
                 )));
             }
-            let steps = r
-                .path
-                .iter()
-                .map(|&id| client.describe(id).map_err(planner_err))
-                .collect::<Result<Vec<_>, _>>()?;
-            (r.from, r.to, steps, r.completed_steps, r.capture)
+            let ctx = link.plan_of_path(&r.path, r.capture)?;
+            (r.from, r.to, ctx, r.completed_steps, r.capture)
         }
         (
             None,
@@ -257,44 +370,33 @@ pub fn run(
                 completed,
             },
         ) => {
-            let reply = client
-                .plan_from(WireStart::Config(from), Goal::Config(to), None, opts.robust)
-                .map_err(|source| RunError::NoPlan { from, to, source })?;
-            (from, to, reply.configs, completed, false)
+            let ctx = link.plan(ipc::Start::Config(from), Goal::Config(to), opts.robust)?;
+            (from, to, ctx, completed, false)
         }
         (None, &Start::Capture { observed, to }) => {
-            let reply = client
-                .plan_from(
-                    WireStart::Observed(observed),
-                    Goal::Config(to),
-                    None,
-                    opts.robust,
-                )
-                .map_err(|source| RunError::NoPlan {
-                    from: crate::schedule::NO_CONFIG,
-                    to,
-                    source,
-                })?;
-            let from = reply
-                .configs
+            let ctx = link.plan(
+                ipc::Start::Observed(observed),
+                Goal::Config(to),
+                opts.robust,
+            )?;
+            let from = ctx
+                .plan
                 .first()
                 .map(|s| s.id)
-                .ok_or_else(|| planner_err(ClientError::BadReply("an empty plan".into())))?;
-            (from, to, reply.configs, 0, true)
+                .ok_or_else(|| RunError::Planner {
+                    service: opts.service.clone(),
+                    source: ClientError::BadReply("an empty plan".into()),
+                })?;
+            (from, to, ctx, 0, true)
         }
         (None, Start::Resume(_)) => unreachable!("a resume has its record"),
     };
     let plan_us = t0.elapsed().as_secs_f64() * 1e6;
-    let path: Vec<u32> = plan.iter().map(|s| s.id).collect();
+    let path: Vec<u32> = ctx.plan.iter().map(|s| s.id).collect();
     let margins: Vec<f64> = if record.is_some() {
         Vec::new()
     } else {
-        plan.iter().map(|s| s.margin).collect()
-    };
-    let ctx = if capture {
-        PlanContext::with_capture(plan, gripper, model)
-    } else {
-        PlanContext::new(plan, gripper, model)
+        ctx.plan.iter().map(|s| s.margin).collect()
     };
     if completed > ctx.steps() {
         return Err(RunError::ResumeBeyondPlan {
@@ -306,7 +408,7 @@ pub fn run(
         from,
         to,
         path: path.clone(),
-        graph_hash: info.graph_hash,
+        graph_hash: info_hash,
         capture,
         completed_steps: completed,
         status: "running".into(),
@@ -346,7 +448,7 @@ pub fn run(
     match &report.failure {
         None => rec.status = "succeeded".into(),
         Some(f) => {
-            rec.status = "failed".into();
+            rec.status = f.fault.outcome().name().into();
             rec.failed_step = Some(f.step);
             rec.reason = Some(f.fault.to_string());
         }
@@ -372,9 +474,10 @@ pub fn run(
     })
 }
 
-/// The progress line `gripper-bridge run` prints for an event of a plan of `total` steps.
-pub fn event_line(e: &Event, total: usize) -> String {
-    match e {
+/// The progress line `gripper-bridge run` prints for an event of a plan of `total` steps
+/// (none for the events of single commands).
+pub fn event_line(e: &Event, total: usize) -> Option<String> {
+    Some(match e {
         Event::Placed(id) => format!("  placed the object at configuration {id}"),
         Event::CaptureStarted(id) => {
             format!("  capture by configuration {id}: jaw open, pins out, jaw closing ...")
@@ -389,6 +492,7 @@ pub fn event_line(e: &Event, total: usize) -> String {
         Event::StepStarted { step, from, to, .. } => {
             format!("  step {step}/{total}: {from} -> {to} ...")
         }
+        Event::CommandSent { .. } | Event::CommandDone { .. } => return None,
         Event::StepDone(s) => match s.pose_error {
             Some(err) => format!(
                 "  step {}/{total}: done in {:.1} ms, pose error {err:.2e}",
@@ -396,5 +500,5 @@ pub fn event_line(e: &Event, total: usize) -> String {
             ),
             None => format!("  step {}: done (pose not reported)", s.step),
         },
-    }
+    })
 }

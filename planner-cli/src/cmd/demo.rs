@@ -334,11 +334,14 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             ack_timeout: Duration::from_millis(1000),
             heartbeat_timeout: Duration::from_millis(500),
             connect_timeout: Duration::from_secs(5),
+            cancel: None,
         };
         let total = reply.num_steps();
         let outcome = gripper_bridge::run::run(&Start::Capture { observed, to }, &opts, &mut |p| {
             if let RunProgress::Event(e) = p {
-                outln!("{}", event_line(e, total));
+                if let Some(line) = event_line(e, total) {
+                    outln!("{line}");
+                }
             }
         })
         .context("the bridge could not run the plan")?;
