@@ -1,8 +1,12 @@
-//! The `gripper-bridge` command line: `schedule`, `sim` and `run`.
+//! The `gripper-bridge` command line: `schedule`, `sim`, `run`, and the executor service
+//! with its clients (`executor`, `submit`, `cancel`, `status`, `watch`: [`exec_cli`]).
+
+mod exec_cli;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
@@ -20,6 +24,7 @@ use planner_core::graph_file::Graph;
 use planner_core::search::Searcher;
 use planner_core::{Gripper, Polyhedron};
 use planner_server::transport::{quiet_ipc_logs, DEFAULT_SERVICE};
+use schemas::executor::{Outcome, Reason};
 use schemas::ipc::PlanStep;
 use serde_json::json;
 
@@ -39,6 +44,17 @@ enum Command {
     Sim(SimArgs),
     /// Ask the planner server for a plan and execute it on a controller.
     Run(RunArgs),
+    /// Serve goals over iceoryx2 until SIGINT/SIGTERM: plan, execute, cancel, resume,
+    /// publishing progress.
+    Executor(exec_cli::ExecutorArgs),
+    /// Send a goal (or a resume) to an executor.
+    Submit(exec_cli::SubmitArgs),
+    /// Cancel an executor's running goal and say where it stopped.
+    Cancel(exec_cli::ClientArgs),
+    /// An executor's state, its last goal's outcome and where the object is.
+    Status(exec_cli::ClientArgs),
+    /// Print an executor's progress messages, one line each.
+    Watch(exec_cli::WatchArgs),
 }
 
 /// Arguments of `gripper-bridge schedule`.
@@ -137,12 +153,22 @@ struct RunArgs {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let json = matches!(&cli.command, Command::Run(a) if a.json)
-        || matches!(cli.command, Command::Schedule(_));
+    let json = match &cli.command {
+        Command::Run(a) => a.json,
+        Command::Schedule(_) => true,
+        Command::Submit(a) => a.json(),
+        Command::Cancel(a) | Command::Status(a) => a.json(),
+        _ => false,
+    };
     let result = match cli.command {
         Command::Schedule(a) => schedule(a).map(|()| Exit::Success),
         Command::Sim(a) => sim(a).map(|()| Exit::Success),
         Command::Run(a) => run(a),
+        Command::Executor(a) => exec_cli::executor(a),
+        Command::Submit(a) => exec_cli::submit(a),
+        Command::Cancel(a) => exec_cli::cancel(a),
+        Command::Status(a) => exec_cli::status(a),
+        Command::Watch(a) => exec_cli::watch(a),
     };
     match result {
         Ok(exit) => ExitCode::from(exit.code()),
@@ -300,6 +326,12 @@ fn run(a: RunArgs) -> Result<Exit> {
         },
         _ => bail!("--from and --to are required"),
     };
+    // SIGINT/SIGTERM cancel the run: it stops in the safe state and says where.
+    let cancel = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, cancel.clone())
+            .context("cannot install signal handler")?;
+    }
     let opts = RunOptions {
         service: a.service.clone(),
         controller: a.controller.clone(),
@@ -309,6 +341,7 @@ fn run(a: RunArgs) -> Result<Exit> {
         ack_timeout: Duration::from_millis(a.ack_timeout_ms),
         heartbeat_timeout: Duration::from_millis(a.heartbeat_timeout_ms),
         connect_timeout: Duration::from_millis(a.connect_timeout_ms),
+        cancel: Some(cancel),
     };
     let mut total = 0;
     let outcome = gripper_bridge::run::run(&start, &opts, &mut |p| match p {
@@ -325,7 +358,11 @@ fn run(a: RunArgs) -> Result<Exit> {
                 }
             );
         }
-        Progress::Event(e) => errln!("{}", event_line(e, total)),
+        Progress::Event(e) => {
+            if let Some(line) = event_line(e, total) {
+                errln!("{line}");
+            }
+        }
     })?;
     print_outcome(&a, &outcome)?;
     Ok(if outcome.report.failure.is_none() {
@@ -360,7 +397,11 @@ fn print_outcome(a: &RunArgs, outcome: &RunOutcome) -> Result<()> {
         },
         Some(f) => {
             errln!(
-                "FAILED at step {} of {}{}: {}",
+                "{} at step {} of {}{}: {}",
+                match f.fault.outcome() {
+                    Outcome::Cancelled => "CANCELLED",
+                    _ => "FAILED",
+                },
                 f.step,
                 report.total_steps,
                 f.schedule_seq
@@ -379,7 +420,8 @@ fn print_outcome(a: &RunArgs, outcome: &RunOutcome) -> Result<()> {
     if a.json {
         let out = json!({
             "status": "ok",
-            "outcome": if report.failure.is_none() { "succeeded" } else { "failed" },
+            "outcome": report.failure.as_ref().map_or(Outcome::Succeeded, |f| f.fault.outcome()).name(),
+            "reason": report.failure.as_ref().and_then(|f| f.fault.reason()).map(Reason::name),
             "from": from,
             "to": to,
             "path": path,
