@@ -9,6 +9,7 @@ import re
 import pytest
 
 from conftest import REPO
+from gripper_planner import _exec_wire as xw
 from gripper_planner import _wire as w
 
 CTYPE_NAMES = {
@@ -51,6 +52,9 @@ MIRRORS = {
     "PinState": w.PinState,
     "State": w.ControllerState,
     "WakeHeader": w.WakeHeader,
+    "ExecRequest": xw.ExecRequest,
+    "ExecReply": xw.ExecReply,
+    "ExecProgress": xw.ExecProgress,
 }
 
 
@@ -76,7 +80,8 @@ def test_mirror_matches_the_generated_layout(name):
 
 
 def test_the_doc_has_the_planner_tables():
-    assert {"WireRequest", "ReplyHeader", "PlanStep", "State"} <= set(doc_tables())
+    assert {"WireRequest", "ReplyHeader", "PlanStep", "State", "ExecRequest", "ExecReply",
+            "ExecProgress"} <= set(doc_tables())
 
 
 def test_statuses_are_the_rust_sides():
@@ -130,3 +135,50 @@ def test_tags_and_limits_are_the_rust_sides():
     state = rust_consts(dict(re.findall(r"pub mod (\w+) \{(.*?)\n\}", flags, re.S))["flags"])
     for name in ["POSE_KNOWN", "SIMULATED", "ESTOP", "BUSY", "LATCHED", "HAS_OBJECT"]:
         assert state[name] == getattr(w, f"STATE_{name}"), name
+
+
+def rust_code_enums(text: str) -> dict:
+    """Every ``code_enum!`` of schemas/src/executor.rs: {enum: {variant: (code, name)}}."""
+    enums = {}
+    for m in re.finditer(r"code_enum! \{.*?\n    (\w+) \{(.*?)\n    \}\n\}", text, re.S):
+        body = m[2]
+        enums[m[1]] = {v: (int(c), n) for v, c, n in re.findall(r"(\w+) = (\d+) => \"(\w+)\"", body)}
+    return enums
+
+
+def test_executor_codes_are_the_rust_sides():
+    src = (REPO / "schemas" / "src" / "executor.rs").read_text()
+    enums = rust_code_enums(src)
+    assert set(enums) == {"RequestKind", "StartKind", "GoalKind", "ReplyStatus", "ExecState",
+                          "Outcome", "Reason", "ProgressKind"}
+    # Names as the command line's JSON spells them, codes as the wire carries them.
+    for rust, mine in [("ReplyStatus", xw.ReplyStatus), ("ExecState", xw.ExecState),
+                       ("Outcome", xw.Outcome), ("Reason", xw.Reason),
+                       ("ProgressKind", xw.ProgressKind)]:
+        assert sorted(enums[rust].values()) == [(int(k), k.wire_name) for k in mine], rust
+    for rust, mine in [("RequestKind", xw.RequestKind), ("StartKind", xw.StartKind),
+                       ("GoalKind", xw.GoalKind)]:
+        assert sorted(enums[rust].values()) == [(int(k), k.name.lower()) for k in mine], rust
+    mods = dict(re.findall(r"pub mod (\w+) \{(.*?)\n\}", src, re.S))
+    reply = rust_consts(mods["reply_flags"])
+    for name in ["CONFIG_KNOWN", "RESUMABLE", "INTERRUPTED", "CONTROLLER_ALIVE", "POSE_KNOWN"]:
+        assert reply[name] == getattr(xw, f"REPLY_{name}"), name
+    progress = rust_consts(mods["progress_flags"])
+    assert (progress["POSE_KNOWN"], progress["FAULT"]) == (xw.PROGRESS_POSE_KNOWN, xw.PROGRESS_FAULT)
+    assert rust_consts(mods["request_flags"])["ROBUST"] == xw.REQUEST_ROBUST
+    top = {k: int(v) for k, v in re.findall(r"pub const (\w+): \w+ = (\d+);", src)}
+    assert top["EXECUTOR_PROTOCOL_VERSION"] == xw.EXECUTOR_PROTOCOL_VERSION
+    assert top["REPLY_TEXT_LEN"] == xw.REPLY_TEXT_LEN
+    assert top["PROGRESS_TEXT_LEN"] == xw.PROGRESS_TEXT_LEN
+    assert "pub const NO_CONFIG: u32 = u32::MAX;" in src and xw.NO_CONFIG == 2**32 - 1
+
+
+def test_executor_service_limits_are_the_rust_sides():
+    # A service both sides may create must be created with the same limits.
+    src = (REPO / "gripper-bridge" / "src" / "exec_ipc.rs").read_text()
+    consts = {k: int(v) for k, v in re.findall(r"const (\w+): usize = (\d+);", src)}
+    assert consts == {"PROGRESS_BUFFER": xw.PROGRESS_BUFFER, "MAX_CLIENTS": xw.MAX_CLIENTS,
+                      "MAX_WATCHERS": xw.MAX_WATCHERS, "MAX_NODES": xw.MAX_NODES}
+    assert 'event_service(node, name, "wake", 2, MAX_CLIENTS)' in src
+    assert 'event_service(node, name, "notify", MAX_WATCHERS, 2)' in src
+    assert ".max_publishers(2)" in src and ".history_size(0)" in src

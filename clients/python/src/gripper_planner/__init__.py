@@ -5,6 +5,9 @@
 >>> plan = client.plan(0, 100)
 >>> plan.steps, plan.path
 
+``ExecutorClient`` drives an executor (``gripper-bridge executor``): submit a goal,
+watch its progress, cancel, resume, read the outcome.
+
 See ``docs/api.md`` ("Python") for the wire protocol it speaks and how it waits.
 """
 
@@ -17,19 +20,25 @@ from .errors import (
     ProtocolError,
     ServerNotFound,
 )
+from .executor import DEFAULT_EXECUTOR, ExecResult, ExecutorClient, ExecutorError, Progress
 from .model import Capture, Configuration, Plan, Pose, PoseBox, Region, wrap_angle
 
 __all__ = [
+    "DEFAULT_EXECUTOR",
     "DEFAULT_SERVICE",
     "Capture",
     "Configuration",
     "ConnectionLost",
+    "ExecResult",
+    "ExecutorClient",
+    "ExecutorError",
     "Plan",
     "PlanError",
     "PlannerClient",
     "PlannerError",
     "PlannerTimeout",
     "Pose",
+    "Progress",
     "PoseBox",
     "ProtocolError",
     "Region",

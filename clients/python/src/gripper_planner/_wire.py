@@ -241,7 +241,7 @@ class PinState(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name, exactly as the Rust ``#[type_name]``."""
-        return "gripper-controller/PinState/v1"
+        return "gripper-controller/PinState/v2"
 
 
 #: Most pins a controller ``State`` reports.
@@ -257,7 +257,7 @@ STATE_HAS_OBJECT = 32
 
 
 class ControllerState(ctypes.Structure):
-    """The gripper controller's periodic report (``gripper-controller/State/v1``)."""
+    """The gripper controller's periodic report (``gripper-controller/State/v2``)."""
 
     _fields_ = [
         ("version", u32),
@@ -281,7 +281,7 @@ class ControllerState(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name, exactly as the Rust ``#[type_name]``."""
-        return "gripper-controller/State/v1"
+        return "gripper-controller/State/v2"
 
 
 def decode_version(v: int) -> tuple[int, int, int]:

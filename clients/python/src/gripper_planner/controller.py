@@ -1,7 +1,7 @@
-"""Watching a gripper controller: its periodic state report (controller protocol v1).
+"""Watching a gripper controller: its periodic state report (controller protocol v2).
 
 A controller ``C`` (``gripper-bridge sim --controller C``, or a real one speaking the same
-protocol) publishes a ``gripper-controller/State/v1`` sample on the publish-subscribe
+protocol) publishes a ``gripper-controller/State/v2`` sample on the publish-subscribe
 service ``C/state`` every few milliseconds (its heartbeat). This module only reads those
 reports: commands are sent by ``gripper-bridge run``, which schedules them (see
 ``docs/bridge.md``).
