@@ -255,3 +255,21 @@ def test_cancel_then_resume_to_success(server, client, workdir, default_graph):
             assert_status_matches_cli(after, cell)
     finally:
         cell.stop()
+
+
+def test_an_observed_start_and_a_goal_region(fast_cell, client):
+    a, b, _ = a_pair(client, 2, seed=31)
+    start_pose, goal_pose = client.describe(a).pose, client.describe(b).pose
+    observed = gp.PoseBox(start_pose, 0.05, 0.05, 0.005)
+    region = gp.PoseBox(goal_pose, 0.5, 0.5, 0.05)
+    # The plan the executor runs is the one the planner gives for the same question.
+    plan = client.plan(observed, region, robust=True)
+    with gp.ExecutorClient(fast_cell.name, timeout=5.0) as ex:
+        result = ex.submit(region, start=observed, robust=True, wait=True)
+    assert result.succeeded, result
+    started = [p for p in result.progress if p.kind == "step_started"]
+    assert [p.from_config for p in started] + [started[-1].to_config] == plan.path
+    assert result.configuration == plan.path[-1]
+    end = client.describe(result.configuration)
+    assert end.base_face == goal_pose.base_face
+    assert abs(end.x - goal_pose.x) <= 0.5 and abs(end.y - goal_pose.y) <= 0.5
