@@ -369,7 +369,9 @@ class ExecutorClient:
         try:
             return self._exchange(wire)
         except _IPC_ERRORS as e:
-            raise PlannerError(f"IPC failure on the executor `{self.name}`: {type(e).__name__}: {e}") from e
+            raise PlannerError(
+                f"IPC failure on the executor `{self.name}`: {type(e).__name__}: {e}"
+            ) from e
 
     def _exchange(self, wire: x.ExecRequest) -> x.ExecReply:
         self._next_id = (self._next_id + 1) & 0xFFFF_FFFF_FFFF_FFFF
@@ -544,9 +546,10 @@ class ExecutorClient:
 
     def _drain(self) -> None:
         try:
-            while self._subscriber.receive() is not None:
-                pass
-        except _IPC_ERRORS + (iox2.ReceiveError,) as e:
+            while (sample := self._subscriber.receive()) is not None:
+                # Released at once: a subscriber may hold only a few samples.
+                sample.delete()
+        except _IPC_ERRORS as e:
             raise PlannerError(f"IPC failure on the executor `{self.name}`: {e}") from e
 
     def _next(self, timeout: float) -> Optional[Progress]:
