@@ -18,12 +18,13 @@ from conftest import binary, unique
 class Cell:
     """A simulated controller and an executor over the session's planner server."""
 
-    def __init__(self, server, workdir, time_scale: float, tag: str):
+    def __init__(self, server, workdir, time_scale: float, tag: str, faults=()):
         self.controller = unique(f"{tag}-sim")
         self.name = unique(f"{tag}-exec")
         self.procs = []
         self.sim = self._spawn(
-            ["sim", "--controller", self.controller, "--time-scale", str(time_scale)],
+            ["sim", "--controller", self.controller, "--time-scale", str(time_scale),
+             *[a for f in faults for a in ("--fault", f)]],
             workdir / f"{tag}-sim.log",
         )
         self.executor = self._spawn(
@@ -273,3 +274,32 @@ def test_an_observed_start_and_a_goal_region(fast_cell, client):
     end = client.describe(result.configuration)
     assert end.base_face == goal_pose.base_face
     assert abs(end.x - goal_pose.x) <= 0.5 and abs(end.y - goal_pose.y) <= 0.5
+
+
+def test_a_rejected_command_fails_with_its_reason(server, client, workdir):
+    a, b, _ = a_pair(client, 2, seed=41)
+    cell = Cell(server, workdir, 0.0, "reject", faults=["reject@3"])
+    try:
+        with gp.ExecutorClient(cell.name, timeout=5.0) as ex:
+            result = ex.submit(b, start=a, wait=True)
+            assert (result.outcome, result.reason) == ("failed", "rejected_command")
+            assert not result.succeeded and result.text
+            end = result.progress[-1]
+            assert end.finished and end.fault == result.text
+            status = ex.status()
+            assert (status["outcome"], status["reason"]) == ("failed", "rejected_command")
+            assert status["configuration"] == result.configuration
+            assert_status_matches_cli(status, cell)
+    finally:
+        cell.stop()
+
+
+def test_watch_blocks_without_spinning(fast_cell):
+    with gp.ExecutorClient(fast_cell.name, timeout=5.0) as ex:
+        cpu, wall = time.process_time(), time.monotonic()
+        assert list(ex.watch(timeout=0.5)) == []
+        wall = time.monotonic() - wall
+        cpu = time.process_time() - cpu
+    # Half a second with no message: it waited the whole time, on a few wake-ups.
+    assert 0.5 <= wall < 1.5
+    assert cpu < 0.05, f"{cpu:.3f} s of CPU in a {wall:.3f} s idle watch"
