@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
     /// Writing a file failed.
-    #[error("cannot write {path}: {source}")]
+    #[error("cannot write {path}")]
     Io {
         /// The file.
         path: PathBuf,
@@ -21,7 +21,7 @@ pub enum ExportError {
         source: std::io::Error,
     },
     /// JSON encoding failed.
-    #[error("cannot encode {path}: {source}")]
+    #[error("cannot encode {path}")]
     Json {
         /// The file.
         path: PathBuf,

@@ -56,6 +56,22 @@ pub enum LoadError {
     },
 }
 
+impl LoadError {
+    /// The error and its causes on one line, as the command line prints them: the reload
+    /// thread's message goes to the log and to Reload replies, where no one follows the
+    /// causes (an index error's own message does not repeat its cause).
+    pub fn chain(&self) -> String {
+        let mut text = self.to_string();
+        let mut cause = std::error::Error::source(self);
+        while let Some(c) = cause {
+            text.push_str(": ");
+            text.push_str(&c.to_string());
+            cause = c.source();
+        }
+        text
+    }
+}
+
 /// A graph ready to answer from.
 pub struct Served {
     /// The graph, a validated copy of the file in this process's memory.

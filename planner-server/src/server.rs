@@ -179,7 +179,8 @@ impl Loading {
         let spawned = std::thread::Builder::new()
             .name("graph-reload".into())
             .spawn(move || {
-                let _ = tx.send(Served::load(&path).map_err(|e| format!("reload failed: {e}")));
+                let _ = tx
+                    .send(Served::load(&path).map_err(|e| format!("reload failed: {}", e.chain())));
             });
         if let Err(e) = spawned {
             // No thread, no reload: reported like any failed one.

@@ -77,13 +77,13 @@ pub struct Capture {
 #[derive(thiserror::Error, Debug)]
 pub enum CaptureError {
     /// The graph's object does not load as a polyhedron.
-    #[error("the graph's object: {0}")]
+    #[error("the graph's object")]
     Object(#[from] MeshError),
     /// The graph's gripper is not a valid gripper.
-    #[error("the graph's gripper: {0}")]
+    #[error("the graph's gripper")]
     Gripper(#[from] GripperError),
     /// A configuration record cannot be read as a configuration of the object.
-    #[error("configuration {id}: {source}")]
+    #[error("configuration {id}")]
     Record {
         /// Its id.
         id: u32,
