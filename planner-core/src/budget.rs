@@ -101,17 +101,22 @@ fn estimate_edges(protos: &Prototypes, gripper: &Gripper) -> (u64, bool) {
     let mut rng = SplitMix(0x9e37_79b9_7f4a_7c15);
     let mut total = 0f64;
     let mut exact = true;
+    // Each sampled source is tested against every target prototype of its face, so the
+    // work is the sample times the targets: the pair budget is shared among the faces.
+    let faces_with_work = by_face.iter().filter(|m| m.len() > 1).count().max(1);
+    let pairs_per_face = PAIR_BUDGET / faces_with_work;
     for (face, members) in by_face.iter().enumerate() {
         let n: u64 = members.iter().map(|m| m.1).sum();
         if n < 2 {
             continue;
         }
+        let sample = (pairs_per_face / members.len().max(1)).clamp(MIN_SAMPLE, DEGREE_SAMPLE);
         let frame = &protos.frames[face];
         let targets: Vec<Target> = members
             .iter()
             .map(|&(proto, _)| Target::new(protos, proto, frame, gripper))
             .collect();
-        let sources: Vec<(usize, i32, i32)> = if n as usize <= DEGREE_SAMPLE {
+        let sources: Vec<(usize, i32, i32)> = if n as usize <= sample {
             members
                 .iter()
                 .flat_map(|&(proto, _)| placements(protos, proto, gripper))
@@ -119,7 +124,7 @@ fn estimate_edges(protos: &Prototypes, gripper: &Gripper) -> (u64, bool) {
                 .collect()
         } else {
             exact = false;
-            (0..DEGREE_SAMPLE)
+            (0..sample)
                 .map(|_| {
                     // A placement drawn uniformly among the face's configurations.
                     let mut pick = rng.below(n);
@@ -157,8 +162,17 @@ fn estimate_edges(protos: &Prototypes, gripper: &Gripper) -> (u64, bool) {
     (total.round() as u64, exact)
 }
 
-/// Sources sampled per base face for the edge estimate (all of them when fewer).
+/// Most sources sampled per base face for the edge estimate (all of them when fewer).
 const DEGREE_SAMPLE: usize = 400;
+
+/// Fewest sources sampled per base face, however many targets it has.
+const MIN_SAMPLE: usize = 8;
+
+/// (Sampled source, target prototype) pairs the edge estimate tests over all base faces:
+/// a few seconds on two cores. Without it a 24-face sphere's estimate (400 sources against
+/// about 9,600 targets on each of 24 faces) took longer than building its edges; the
+/// bundled object (4 faces of about 1,600 targets) keeps its full sample of 400.
+const PAIR_BUDGET: usize = 4_000_000;
 
 /// A target prototype of the edge estimate: its lines at its first placement.
 struct Target {
