@@ -5,7 +5,9 @@
 //! * [`server`]: `planner serve` with real clients and signals;
 //! * [`bridge`]: the planner server, the bridge and the simulated controller as three
 //!   processes;
-//! * [`demo`]: `planner demo`, run to success and interrupted.
+//! * [`demo`]: `planner demo`, run to success and interrupted;
+//! * [`limits`]: the inputs users produce by accident (meshes and grippers too large,
+//!   a served file changed in place, interrupted builds, closed pipes, absurd poses).
 //!
 //! # Binaries
 //!
@@ -29,4 +31,5 @@
 mod bridge;
 mod build_cli;
 mod demo;
+mod limits;
 mod server;

@@ -32,17 +32,17 @@ use e2e_tests::serial;
 // ---------------------------------------------------------------------------------------
 
 /// A child process that is killed (SIGKILL) and reaped when dropped.
-struct Proc {
+pub(crate) struct Proc {
     child: Option<Child>,
     stderr_path: PathBuf,
 }
 
 impl Proc {
-    fn pid(&self) -> u32 {
+    pub(crate) fn pid(&self) -> u32 {
         self.child.as_ref().map_or(0, Child::id)
     }
 
-    fn signal(&self, sig: &str) {
+    pub(crate) fn signal(&self, sig: &str) {
         let status = Command::new("kill")
             .arg(format!("-{sig}"))
             .arg(self.pid().to_string())
@@ -59,7 +59,7 @@ impl Proc {
     }
 
     /// Waits for the process to exit by itself.
-    fn wait_exit(&mut self, timeout: Duration) -> Option<ExitStatus> {
+    pub(crate) fn wait_exit(&mut self, timeout: Duration) -> Option<ExitStatus> {
         let start = Instant::now();
         while start.elapsed() < timeout {
             if let Some(c) = self.child.as_mut() {
@@ -73,7 +73,7 @@ impl Proc {
         None
     }
 
-    fn stderr(&self) -> String {
+    pub(crate) fn stderr(&self) -> String {
         std::fs::read_to_string(&self.stderr_path).unwrap_or_default()
     }
 }
@@ -100,7 +100,7 @@ fn spawn(args: &[&str], dir: &Path, tag: &str) -> Proc {
     }
 }
 
-fn start_server(graph: &Path, service: &str, dir: &Path) -> Proc {
+pub(crate) fn start_server(graph: &Path, service: &str, dir: &Path) -> Proc {
     let graph = graph.to_str().expect("utf-8 path");
     let mut p = spawn(
         &["serve", "--graph", graph, "--service", service],
@@ -126,7 +126,7 @@ fn start_server(graph: &Path, service: &str, dir: &Path) -> Proc {
     }
 }
 
-fn connect(service: &str) -> PlannerClient {
+pub(crate) fn connect(service: &str) -> PlannerClient {
     PlannerClient::connect(service, Duration::from_secs(5)).expect("connect")
 }
 
@@ -265,7 +265,7 @@ fn bytemuck_zeroed() -> ConfigRecord {
     }
 }
 
-fn write_synth(path: &Path, seed: u64, n: usize, jaw_max: f64) -> Graph {
+pub(crate) fn write_synth(path: &Path, seed: u64, n: usize, jaw_max: f64) -> Graph {
     let s = synth(seed, n, jaw_max);
     let data = GraphData {
         meta: &s.meta,
@@ -1075,6 +1075,6 @@ fn planner_bin() -> PathBuf {
     e2e_tests::workspace_bin("planner", "PLANNER_BIN")
 }
 
-fn unique_service(tag: &str) -> String {
+pub(crate) fn unique_service(tag: &str) -> String {
     e2e_tests::unique_service("e2e", tag)
 }
