@@ -61,15 +61,18 @@ pub enum BuildError {
     /// The graph would not fit in the memory allowed.
     #[error(
         "the build would need {estimate} but may use {}: simplify the mesh, use a smaller \
-         gripper (grid or extension range), build without distance labels, or raise the \
-         limit (--max-memory)",
-        human_bytes(*max_bytes)
+         gripper (grid or extension range), {}or raise the limit (--max-memory)",
+        human_bytes(*max_bytes),
+        if *with_labels { "build without distance labels (--no-labels), " } else { "" }
     )]
     OverMemory {
         /// What the build would take.
         estimate: Estimate,
         /// The limit.
         max_bytes: u64,
+        /// Whether the estimate counts distance labels (advice to leave them out is only
+        /// given when it does).
+        with_labels: bool,
     },
 }
 
@@ -126,6 +129,7 @@ pub fn build_within(
             return Err(BuildError::OverMemory {
                 estimate,
                 max_bytes,
+                with_labels: limits.label_bytes > 0,
             });
         }
     }

@@ -392,11 +392,30 @@ fn grippers_too_large_are_refused_up_front_and_a_huge_extension_range_builds() {
             "but may use 8.0 GiB".to_string(),
             "a smaller gripper".to_string(),
             "--max-memory".to_string(),
+            // The labels count (the build asks for them), so leaving them out is advice.
+            "--no-labels".to_string(),
         ] {
             assert!(msg.contains(&part), "grid {grid}: `{part}` missing: {msg}");
         }
         assert!(!out.exists());
     }
+
+    // Without labels asked for, leaving them out is no advice.
+    let out = dir.path().join("small-limit.graph");
+    let ran = run_limited(
+        &[
+            "build",
+            "--out",
+            s(&out),
+            "--no-labels",
+            "--max-memory",
+            "1M",
+        ],
+        Duration::from_secs(60),
+    );
+    let msg = ran.assert_refused();
+    assert!(msg.contains("may use 1 MiB"), "{msg}");
+    assert!(!msg.contains("labels"), "{msg}");
 
     let text = bundled_gripper_with("max_extension", "100000000");
     let gripper = write(dir.path(), "long.toml", &text);
