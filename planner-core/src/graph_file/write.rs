@@ -196,6 +196,10 @@ static LIVE: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
 
 /// Removes the temporary files of graphs this process is writing. For a signal handler
 /// (on its own thread) about to end the process, which then skips every `Drop`.
+///
+/// The registry stays locked afterwards, for good: a writer creates its file and
+/// registers it under the same lock, so no file can appear between the removal and the
+/// end of the process (a writer that tries waits until the process is gone).
 pub fn remove_temp_files() {
     let live = match LIVE.lock() {
         Ok(l) => l,
@@ -204,6 +208,7 @@ pub fn remove_temp_files() {
     for p in live.iter() {
         let _ = fs::remove_file(p);
     }
+    std::mem::forget(live);
 }
 
 /// Removes the temporary files that writers of `dest` left behind when they were killed:
@@ -261,6 +266,12 @@ impl TempFile {
             COUNTER.fetch_add(1, Ordering::Relaxed)
         ));
         let path = dir.join(tmp_name);
+        // Created and registered under one lock: a signal's removal either sees the file
+        // registered or runs before it exists (and then keeps it from being created).
+        let mut live = match LIVE.lock() {
+            Ok(l) => l,
+            Err(poisoned) => poisoned.into_inner(),
+        };
         // create_new: never clobber a file someone else is writing.
         let file = fs::OpenOptions::new()
             .write(true)
@@ -271,9 +282,8 @@ impl TempFile {
                 action: "cannot create temporary file",
                 error,
             })?;
-        if let Ok(mut live) = LIVE.lock() {
-            live.push(path.clone());
-        }
+        live.push(path.clone());
+        drop(live);
         Ok(TempFile {
             path,
             file: Some(file),

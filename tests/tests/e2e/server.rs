@@ -199,10 +199,15 @@ fn synth(seed: u64, n: usize, jaw_max: f64) -> Synth {
                     k += 1;
                 }
             }
-            while k < 3 {
-                faces[k] = faces[k.saturating_sub(1)] + 1;
-                k += 1;
+            // Filled up with the first faces not yet taken, never the base face nor a
+            // seventh face of the cube (the server's capture index refuses both).
+            for f in 0..6u32 {
+                if k < 3 && f != face && !faces[..k].contains(&f) {
+                    faces[k] = f;
+                    k += 1;
+                }
             }
+            faces.sort_unstable();
             c.faces = faces;
             for p in 0..3 {
                 c.pins[p] = [
