@@ -29,7 +29,7 @@ use planner_server::client::{ClientError, PlannerClient};
 use planner_server::server::plan_error_status;
 use schemas::ipc::Goal;
 
-use crate::server::{connect, start_server, unique_service, write_synth};
+use crate::server::{connect, start_server, unique_service};
 use e2e_tests::serial;
 
 /// The address-space limit of the repros: 8 GiB, in the KiB `ulimit -v` takes.
@@ -858,10 +858,24 @@ fn every_error_is_one_message() {
 
     // A graph whose records the capture index cannot read (a face the object lacks).
     let bad = dir.path().join("unindexable.graph");
-    let seed = (1..200u64)
-        .find(|&seed| CaptureIndex::new(&write_synth(&bad, seed, 400, 100.0)).is_err())
-        .expect("a synthetic graph naming a face the cube lacks");
-    write_synth(&bad, seed, 400, 100.0);
+    let grip = Gripper::from_toml_str(&bundled_gripper_with("grid", "[3, 3]"), "g3")
+        .expect("valid gripper");
+    let built = planner_core::pipeline::build(
+        &Polyhedron::bundled(),
+        &grip,
+        ("bundled tetrahedron", "g3"),
+        planner_core::pipeline::EdgeMethod::Dominance,
+        &Quiet,
+    );
+    let mut configs = built.enumeration.configs.clone();
+    configs[0].faces[2] = 9;
+    let data = GraphData {
+        meta: &built.meta,
+        configs: &configs,
+        edges: &built.edges,
+    };
+    write_graph(&bad, &data).expect("write the damaged graph");
+    assert!(CaptureIndex::new(&Graph::open(&bad).expect("open")).is_err());
     for args in [
         vec!["plan", "--graph", s(&bad), "--from", "0", "--to", "1"],
         vec!["serve", "--graph", s(&bad), "--service", "e2e/never/served"],
