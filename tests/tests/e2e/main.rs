@@ -7,7 +7,9 @@
 //!   processes;
 //! * [`executor`]: `gripper-bridge executor` with the server and the simulator, driven by
 //!   its command-line clients: goals, progress, cancel, resume, faults;
-//! * [`demo`]: `planner demo`, run to success and interrupted.
+//! * [`demo`]: `planner demo`, run to success and interrupted;
+//! * [`limits`]: the inputs users produce by accident (meshes and grippers too large,
+//!   a served file changed in place, interrupted builds, closed pipes, absurd poses).
 //!
 //! # Binaries
 //!
@@ -32,4 +34,5 @@ mod bridge;
 mod build_cli;
 mod demo;
 mod executor;
+mod limits;
 mod server;
