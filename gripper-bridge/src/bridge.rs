@@ -150,16 +150,17 @@ impl std::fmt::Display for Fault {
     }
 }
 
-/// A pose, for reports.
+/// A pose, for reports (the command line's shape of a pose: lengths in the mesh's units,
+/// θ in radians wrapped to (−π, π]).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PoseJson {
     /// Base face.
     pub base_face: u32,
-    /// x.
+    /// Gripper x of the base face's centroid.
     pub x: f64,
-    /// y.
+    /// Gripper y of the base face's centroid.
     pub y: f64,
-    /// θ.
+    /// θ, wrapped to (−π, π].
     pub theta: f64,
 }
 
@@ -169,7 +170,7 @@ impl From<Pose> for PoseJson {
             base_face: p.base_face,
             x: p.x,
             y: p.y,
-            theta: p.theta,
+            theta: planner_core::pose::wrap_angle(p.theta),
         }
     }
 }
@@ -791,7 +792,9 @@ pub struct RunRecord {
     pub to: u32,
     /// The plan's configuration ids, s0..sn.
     pub path: Vec<u32>,
-    /// Hash of the graph the plan came from.
+    /// Hash of the graph the plan came from (in the file: 16 hex digits, as every JSON
+    /// document of the command lines writes it).
+    #[serde(with = "hex_hash")]
     pub graph_hash: u64,
     /// Steps completed.
     pub completed_steps: usize,
@@ -819,5 +822,31 @@ impl RunRecord {
     pub fn read(path: &std::path::Path) -> std::io::Result<RunRecord> {
         let text = std::fs::read_to_string(path)?;
         serde_json::from_str(&text).map_err(std::io::Error::other)
+    }
+}
+
+/// A graph hash in JSON as 16 lower-case hex digits (`cli_contract::doc::graph_hash`);
+/// state files written before it, with the hash as a number, are still read.
+mod hex_hash {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(hash: &u64, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&format!("{hash:016x}"))
+    }
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Either {
+        Hex(String),
+        Number(u64),
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+        match Either::deserialize(d)? {
+            Either::Number(n) => Ok(n),
+            Either::Hex(s) => u64::from_str_radix(&s, 16).map_err(|e| {
+                serde::de::Error::custom(format!("graph_hash `{s}` is not 16 hex digits: {e}"))
+            }),
+        }
     }
 }

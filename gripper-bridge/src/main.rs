@@ -53,8 +53,8 @@ struct ScheduleArgs {
     /// Goal configuration id.
     #[arg(long, value_name = "ID")]
     to: u32,
-    /// Largest acceptable number of steps (default: no limit).
-    #[arg(long, value_name = "N")]
+    /// Largest acceptable number of steps, at least 1 (default: no limit).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
     max_steps: Option<u32>,
 }
 
@@ -72,7 +72,8 @@ struct SimArgs {
     /// simulation and checks, no waiting).
     #[arg(long, value_name = "S", default_value_t = 0.0)]
     time_scale: f64,
-    /// Largest jaw increment between two quasi-static projections (default ρ/20).
+    /// Largest jaw increment between two quasi-static projections, in the mesh's length
+    /// units (mm for the shipped files; default ρ/20).
     #[arg(long, value_name = "LENGTH")]
     jaw_increment: Option<f64>,
     /// Inject a fault: drop@SEQ, reject@SEQ, duplicate@SEQ, delay@SEQ:MS, estop@SEQ[:MS],
@@ -173,6 +174,7 @@ fn model_of(graph: &Graph) -> Result<ObjectModel> {
 /// The JSON document `schedule` prints (a struct, so that keys keep this order).
 #[derive(serde::Serialize)]
 struct ScheduleDoc<'a> {
+    status: &'static str,
     from: u32,
     to: u32,
     graph_hash: String,
@@ -204,9 +206,10 @@ fn schedule(a: ScheduleArgs) -> Result<()> {
         .collect::<Result<_>>()?;
     let s = build_schedule(&steps, gripper);
     let out = ScheduleDoc {
+        status: "ok",
         from: a.from,
         to: a.to,
-        graph_hash: format!("{:016x}", graph.graph_hash()),
+        graph_hash: cli_contract::doc::graph_hash(graph.graph_hash()),
         jaw_speed: gripper.jaw_speed,
         pin_speed: gripper.pin_speed,
         approach_speed: gripper.approach_speed,

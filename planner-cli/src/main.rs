@@ -1,6 +1,6 @@
 //! The `planner` command line.
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 
 mod cmd;
 
@@ -36,6 +36,15 @@ enum Command {
     Render(cli_render::RenderArgs),
     /// Build the default graph, serve it, plan, execute on the simulator and draw it.
     Demo(cli_demo::DemoArgs),
+    /// Print a completion script for a shell to standard output (e.g. `planner
+    /// completions bash > /etc/bash_completion.d/planner`).
+    Completions {
+        /// The shell.
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
+    /// Print the manual page (roff) to standard output: `planner man | man -l -`.
+    Man,
 }
 
 impl Command {
@@ -48,7 +57,12 @@ impl Command {
             Command::Capture(a) => a.json,
             Command::Query(a) => a.json,
             Command::Loadtest(a) => a.json,
-            Command::Export(_) | Command::Serve(_) | Command::Render(_) | Command::Demo(_) => false,
+            Command::Export(_)
+            | Command::Serve(_)
+            | Command::Render(_)
+            | Command::Demo(_)
+            | Command::Completions { .. }
+            | Command::Man => false,
         }
     }
 }
@@ -66,6 +80,13 @@ fn main() {
         Command::Loadtest(args) => cli_loadtest::run(args),
         Command::Render(args) => cli_render::run(&args),
         Command::Demo(args) => cli_demo::run(&args),
+        Command::Completions { shell } => {
+            let mut text = Vec::new();
+            clap_complete::generate(shell, &mut Cli::command(), "planner", &mut text);
+            print_text(&text);
+            Ok(())
+        }
+        Command::Man => man(),
     };
     // One message per error: the cause chain on one line (`{:#}`), the exit status from
     // what failed (docs/api.md).
@@ -73,6 +94,28 @@ fn main() {
         let failure = cli_contract::exit::classify(e.as_ref(), format!("{e:#}"));
         cli_contract::out::fail(&failure, json);
     }
+}
+
+/// Prints generated text through the command line's standard output (a closed pipe ends
+/// the program quietly).
+fn print_text(text: &[u8]) {
+    let text = String::from_utf8_lossy(text);
+    cli_contract::outln!("{}", text.trim_end());
+}
+
+/// `planner man`: the manual page of `planner` and its subcommands, one after the other.
+fn man() -> anyhow::Result<()> {
+    let cmd = Cli::command();
+    let mut page = Vec::new();
+    clap_mangen::Man::new(cmd.clone()).render(&mut page)?;
+    for sub in cmd.get_subcommands() {
+        let title = format!("planner-{}", sub.get_name());
+        clap_mangen::Man::new(sub.clone())
+            .title(title)
+            .render(&mut page)?;
+    }
+    print_text(&page);
+    Ok(())
 }
 
 /// Initialises `tracing` output to stderr for a subcommand, honouring `RUST_LOG`.

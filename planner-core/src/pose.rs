@@ -15,29 +15,9 @@ use schemas::ConfigRecord;
 
 pub use schemas::ipc::Pose;
 
-/// An angle taken to (−π, π].
-pub fn wrap_angle(a: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    // Differences of two angles in (−π, π] need at most one turn added or removed; the
-    // general remainder (a division) is only for larger inputs. Nearest-pose scans call
-    // this once per configuration.
-    let r = if a > PI {
-        a - TAU
-    } else if a <= -PI {
-        a + TAU
-    } else {
-        a
-    };
-    if r > -PI && r <= PI {
-        return r;
-    }
-    let r = a.rem_euclid(TAU);
-    if r > PI {
-        r - TAU
-    } else {
-        r
-    }
-}
+/// An angle taken to (−π, π] (defined in `schemas`, so that the wire replies, the C
+/// client and the command lines wrap every angle by the same rule, bit for bit).
+pub use schemas::ipc::wrap_angle;
 
 /// The diagonal of the bounding box of `points`: an object's size, the scale of every
 /// tolerance. 1 for no points (or points that span nothing), so that what is scaled by it

@@ -610,9 +610,15 @@ fn check_reply(
             steps.len()
         )));
     }
-    // A plan of n steps has n + 1 configurations; every other answer says 0 steps. The echo
-    // service follows the same rules, so the checks cost both sides the same.
-    if status == Status::Ok && total > 0 && header.steps as usize + 1 != total {
+    // A plan of n steps has n + 1 configurations; every other answer (a capture list of
+    // any length, a description) says 0 steps. The echo service follows the same rules, so
+    // the checks cost both sides the same.
+    let expected_steps = if wire.kind == kind::PLAN {
+        total.saturating_sub(1)
+    } else {
+        0
+    };
+    if status == Status::Ok && total > 0 && header.steps as usize != expected_steps {
         return Err(ClientError::BadReply(format!(
             "reply says {} steps but the answer has {total} configurations",
             header.steps

@@ -35,7 +35,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::Duration;
 
 use planner_server::client::{ClientError, PlanReply, PlannerClient as RustClient};
-use schemas::ipc::{Goal, PlanStep, Pose, PoseBox, Start, Status};
+use schemas::ipc::{wrap_angle, Goal, PlanStep, Pose, PoseBox, Start, Status};
 
 /// Success.
 pub const PLANNER_OK: c_int = 0;
@@ -264,24 +264,6 @@ fn configuration(s: &PlanStep) -> PlannerConfiguration {
         y: s.y,
         theta: wrap_angle(s.theta),
         margin: s.margin,
-    }
-}
-
-/// An angle taken to (−π, π] (the same rule as `planner_core::pose::wrap_angle`, which
-/// this crate does not link: it needs none of the geometry).
-fn wrap_angle(a: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    if !a.is_finite() {
-        return a;
-    }
-    let r = a - TAU * ((a + PI) / TAU).floor();
-    // `r` is in [−π, π) up to rounding; −π itself belongs to the other end.
-    if r <= -PI {
-        r + TAU
-    } else if r > PI {
-        r - TAU
-    } else {
-        r
     }
 }
 

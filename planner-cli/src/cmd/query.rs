@@ -134,9 +134,9 @@ pub fn run(args: QueryArgs) -> anyhow::Result<()> {
         return Ok(());
     }
 
-    let (start, goal) = args.question.wire()?;
     if args.capture {
-        let Start::Observed(observed) = start else {
+        // A capture has no goal: only the observed box is asked about.
+        let Start::Observed(observed) = args.question.start()? else {
             bail!("--capture needs the observed pose: --from-pose BASE,X,Y,THETA");
         };
         let reply = client.captures(observed)?;
@@ -161,6 +161,7 @@ pub fn run(args: QueryArgs) -> anyhow::Result<()> {
         }
         return Ok(());
     }
+    let (start, goal) = args.question.wire()?;
     let plan = client.plan_from(start, goal, args.question.max_steps, args.question.robust)?;
     let configurations: Vec<Configuration> =
         plan.configs.iter().map(Configuration::of_step).collect();

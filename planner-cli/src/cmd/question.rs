@@ -125,8 +125,9 @@ pub struct QuestionArgs {
     /// Tolerance around the goal pose: half-widths in x and y (mm) and θ (radians).
     #[arg(long, value_name = "DX,DY,DTHETA", requires = "goal_pose")]
     pub goal_tolerance: Option<Widths>,
-    /// Refuse plans longer than this many steps (after the capture).
-    #[arg(long, value_name = "N")]
+    /// Refuse plans longer than this many steps (after the capture); at least 1 (0, which
+    /// the service refuses too, is a usage error here).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
     pub max_steps: Option<u32>,
     /// Among the plans with the fewest steps, one whose least margin is the largest.
     #[arg(long)]
@@ -134,13 +135,18 @@ pub struct QuestionArgs {
 }
 
 impl QuestionArgs {
-    /// The question's start and goal as the service spells them.
-    pub fn wire(&self) -> Result<(Start, Goal)> {
-        let start = match (self.from, self.from_pose) {
+    /// The question's start as the service spells it.
+    pub fn start(&self) -> Result<Start> {
+        Ok(match (self.from, self.from_pose) {
             (Some(id), None) => Start::Config(id),
             (None, Some(PoseArg(p))) => Start::Observed(self.uncertainty.around(p)),
             _ => bail!("give the start as --from ID or as --from-pose BASE,X,Y,THETA"),
-        };
+        })
+    }
+
+    /// The question's start and goal as the service spells them.
+    pub fn wire(&self) -> Result<(Start, Goal)> {
+        let start = self.start()?;
         let goal = match (self.to, self.goal_pose, self.goal_tolerance) {
             (Some(id), None, _) => Goal::Config(id),
             (None, Some(PoseArg(p)), None) => Goal::Pose(p),

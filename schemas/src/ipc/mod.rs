@@ -25,7 +25,7 @@
 mod reply;
 mod request;
 
-pub use reply::{decode_version, encode_version, PlanStep, ReplyHeader, Status};
+pub use reply::{decode_version, encode_version, wrap_angle, PlanStep, ReplyHeader, Status};
 pub use request::{
     flags, goal_kind, kind, start_kind, DecodeError, Field, Goal, Pose, PoseBox, Request, Start,
     WireRequest,

@@ -214,10 +214,36 @@ impl PlanStep {
             jaw_usable: rec.jaw_usable(jaw_max),
             x: rec.x,
             y: rec.y,
-            theta: rec.theta,
+            theta: wrap_angle(rec.theta),
             jaw_critical: rec.jaw_critical,
             margin: f64::INFINITY,
         }
+    }
+}
+
+/// An angle taken to (−π, π]: the one rule of every θ the planner hands out (replies,
+/// JSON documents, the C client; `planner_core::pose::wrap_angle` is this function). The
+/// graph file keeps the angle the enumeration found.
+pub fn wrap_angle(a: f64) -> f64 {
+    use core::f64::consts::{PI, TAU};
+    // Differences of two angles in (−π, π] need at most one turn added or removed; the
+    // general remainder (a division) is only for larger inputs. Nearest-pose scans call
+    // this once per configuration.
+    let r = if a > PI {
+        a - TAU
+    } else if a <= -PI {
+        a + TAU
+    } else {
+        a
+    };
+    if r > -PI && r <= PI {
+        return r;
+    }
+    let r = a.rem_euclid(TAU);
+    if r > PI {
+        r - TAU
+    } else {
+        r
     }
 }
 

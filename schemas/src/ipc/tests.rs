@@ -327,3 +327,18 @@ fn reply_text_is_whole_or_absent() {
 fn version_packing() {
     assert_eq!(decode_version(encode_version(1, 2, 3)), (1, 2, 3));
 }
+
+#[test]
+fn reply_steps_carry_theta_wrapped() {
+    use core::f64::consts::PI;
+    for raw in [3.403, -3.5, 7.0, -PI, PI, 0.25, 100.0] {
+        let rec = crate::ConfigRecord {
+            theta: raw,
+            ..crate::ConfigRecord::zeroed()
+        };
+        let t = PlanStep::from_record(0, &rec, 1.0).theta;
+        assert!(t > -PI && t <= PI, "{raw} -> {t}");
+        // The same direction, checked through sine and cosine.
+        assert!((t.sin() - raw.sin()).abs() < 1e-9 && (t.cos() - raw.cos()).abs() < 1e-9);
+    }
+}

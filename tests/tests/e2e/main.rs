@@ -5,14 +5,16 @@
 //! * [`server`]: `planner serve` with real clients and signals;
 //! * [`bridge`]: the planner server, the bridge and the simulated controller as three
 //!   processes;
-//! * [`demo`]: `planner demo`, run to success and interrupted.
+//! * [`demo`]: `planner demo`, run to success and interrupted;
+//! * [`contract`]: the C client library and its example against a real server, and the
+//!   command lines' exit statuses, status names and JSON shapes (`docs/api.md`).
 //!
 //! # Binaries
 //!
 //! The binaries are not built from here (a nested cargo would contend for the build
 //! lock): build them first with the same profile as the tests, as the README's test
-//! command does: `cargo build --profile ci --workspace --bins --tests && cargo test
-//! --profile ci --workspace`. (`--workspace` also when picking one executable with
+//! command does: `cargo build --profile ci --workspace --lib --bins --tests && cargo test
+//! --profile ci --workspace` (`--lib` for the C client library, `libplanner_client`). (`--workspace` also when picking one executable with
 //! `--test`: with `-p` cargo resolves other features and compiles the libraries anew.)
 //! They are found next to this executable's profile directory
 //! (`target/<profile>/deps/e2e-<hash>` → `target/<profile>/`);
@@ -28,5 +30,6 @@
 
 mod bridge;
 mod build_cli;
+mod contract;
 mod demo;
 mod server;
