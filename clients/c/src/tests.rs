@@ -107,7 +107,7 @@ fn header_is_up_to_date() {
         "PlannerClient *planner_client_connect(const char *service, uint32_t timeout_ms);",
         "const char *planner_last_error(void);",
         "const char *planner_status_name(int code);",
-        "void planner_client_free(PlannerClient *client);",
+        "void planner_client_free(struct PlannerClient *client);",
         "#define PLANNER_NOT_REACHABLE 8",
         "#define PLANNER_NO_SERVER -2",
     ] {
