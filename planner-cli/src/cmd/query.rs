@@ -135,8 +135,8 @@ pub fn run(args: QueryArgs) -> anyhow::Result<()> {
     }
 
     if args.capture {
-        // A capture has no goal: only the observed box is asked about.
-        let Start::Observed(observed) = args.question.start()? else {
+        let start = args.question.start()?;
+        let Start::Observed(observed) = start else {
             bail!("--capture needs the observed pose: --from-pose BASE,X,Y,THETA");
         };
         let reply = client.captures(observed)?;
