@@ -10,13 +10,15 @@
 //! * [`demo`]: `planner demo`, run to success and interrupted;
 //! * [`limits`]: the inputs users produce by accident (meshes and grippers too large,
 //!   a served file changed in place, interrupted builds, closed pipes, absurd poses).
+//! * [`contract`]: the C client library and its example against a real server, and the
+//!   command lines' exit statuses, status names and JSON shapes (`docs/api.md`).
 //!
 //! # Binaries
 //!
 //! The binaries are not built from here (a nested cargo would contend for the build
 //! lock): build them first with the same profile as the tests, as the README's test
-//! command does: `cargo build --profile ci --workspace --bins --tests && cargo test
-//! --profile ci --workspace`. (`--workspace` also when picking one executable with
+//! command does: `cargo build --profile ci --workspace --lib --bins --tests && cargo test
+//! --profile ci --workspace` (`--lib` for the C client library, `libplanner_client`). (`--workspace` also when picking one executable with
 //! `--test`: with `-p` cargo resolves other features and compiles the libraries anew.)
 //! They are found next to this executable's profile directory
 //! (`target/<profile>/deps/e2e-<hash>` → `target/<profile>/`);
@@ -32,6 +34,7 @@
 
 mod bridge;
 mod build_cli;
+mod contract;
 mod demo;
 mod executor;
 mod limits;
