@@ -658,7 +658,13 @@ mod tests {
         assert_eq!(Outcome::from_u32(0), None);
         assert_eq!(Reason::from_u32(0), None);
         assert_eq!(Reason::from_u32(Reason::ALL.len() as u32 + 1), None);
-        assert_eq!(ProgressKind::from_u32(9), None);
+        for k in ProgressKind::ALL {
+            assert_eq!(ProgressKind::from_u32(*k as u32), Some(*k));
+        }
+        assert_eq!(
+            ProgressKind::from_u32(ProgressKind::ALL.len() as u32 + 1),
+            None
+        );
     }
 
     #[test]

@@ -18,13 +18,13 @@ from conftest import binary, unique
 class Cell:
     """A simulated controller and an executor over the session's planner server."""
 
-    def __init__(self, server, workdir, time_scale: float, tag: str, faults=()):
+    def __init__(self, server, workdir, time_scale: float, tag: str, faults=(), sim_args=()):
         self.controller = unique(f"{tag}-sim")
         self.name = unique(f"{tag}-exec")
         self.procs = []
         self.sim = self._spawn(
             ["sim", "--controller", self.controller, "--time-scale", str(time_scale),
-             *[a for f in faults for a in ("--fault", f)]],
+             *[a for f in faults for a in ("--fault", f)], *sim_args],
             workdir / f"{tag}-sim.log",
         )
         self.executor = self._spawn(
@@ -258,16 +258,27 @@ def test_cancel_then_resume_to_success(server, client, workdir, default_graph):
         cell.stop()
 
 
-def test_an_observed_start_and_a_goal_region(fast_cell, client):
+def test_an_observed_start_and_a_goal_region(server, client, workdir):
     a, b, _ = a_pair(client, 2, seed=31)
     start_pose, goal_pose = client.describe(a).pose, client.describe(b).pose
     observed = gp.PoseBox(start_pose, 0.05, 0.05, 0.005)
     region = gp.PoseBox(goal_pose, 0.5, 0.5, 0.05)
     # The plan the executor runs is the one the planner gives for the same question.
     plan = client.plan(observed, region, robust=True)
-    with gp.ExecutorClient(fast_cell.name, timeout=5.0) as ex:
-        result = ex.submit(region, start=observed, robust=True, wait=True)
+    # A plan from an observed box begins with the capture: the object lies on the plate
+    # (inside the box), no pin set.
+    pose_arg = f"{start_pose.base_face},{start_pose.x},{start_pose.y},{start_pose.theta}"
+    cell = Cell(server, workdir, 0.0, "observed", sim_args=("--object-pose", pose_arg))
+    try:
+        with gp.ExecutorClient(cell.name, timeout=5.0) as ex:
+            result = ex.submit(region, start=observed, robust=True, wait=True)
+    finally:
+        cell.stop()
     assert result.succeeded, result
+    kinds = [p.kind for p in result.progress]
+    assert kinds.index("capture_started") < kinds.index("captured") < kinds.index("step_started")
+    captured = [p for p in result.progress if p.kind == "captured"][0]
+    assert captured.to_config == plan.path[0]
     started = [p for p in result.progress if p.kind == "step_started"]
     assert [p.from_config for p in started] + [started[-1].to_config] == plan.path
     assert result.configuration == plan.path[-1]

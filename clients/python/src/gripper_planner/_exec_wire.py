@@ -132,6 +132,8 @@ class ProgressKind(_Named):
     COMMAND_DONE = 6
     STEP_DONE = 7
     FINISHED = 8
+    CAPTURE_STARTED = 9
+    CAPTURED = 10
 
 
 # ``ExecReply.flags`` bits (``schemas::executor::reply_flags``).
