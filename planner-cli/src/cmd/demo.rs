@@ -15,15 +15,18 @@
 //!    box to the goal;
 //! 4. draw the capture, the robust plan, both ends, the goal's ICS region and the graph
 //!    into `DIR/*.svg`;
-//! 5. execute through the bridge on the simulated controller, which holds the object at a
-//!    true pose inside the box but away from its centre ([`true_pose`]): capture, then the
-//!    robust plan (the simulator on a thread, as `gripper-bridge sim --object-pose` would
-//!    serve it; the bridge's run as `gripper-bridge run --from-pose --robust` does it).
+//! 5. execute through an executor on the simulated controller, which holds the object at
+//!    a true pose inside the box but away from its centre ([`true_pose`]): the goal (start:
+//!    the observed box; goal: the far configuration; robust) is submitted to the executor,
+//!    which plans through the server, captures the object and runs the plan, and its
+//!    progress messages are printed as they come (the simulator and the executor on
+//!    threads, as `gripper-bridge sim --object-pose` and `gripper-bridge executor` would
+//!    serve them; the goal as `gripper-bridge submit --wait` sends it).
 //!
-//! The pictures come before the execution so that they exist even when the bridge fails.
-//! The server and the simulator stop on the way out, on success and on failure (their
-//! guards stop them in `Drop`); Ctrl-C or SIGTERM stops the simulator, which ends a run in
-//! progress as a lost controller.
+//! The pictures come before the execution so that they exist even when the execution
+//! fails. The server, the simulator and the executor stop on the way out, on success and
+//! on failure (their guards stop them in `Drop`); Ctrl-C or SIGTERM stops the executor
+//! (which cancels the goal in progress) and the simulator.
 
 use cli_contract::outln;
 use std::path::{Path, PathBuf};
@@ -41,9 +44,14 @@ use planner_core::Gripper;
 use schemas::ipc::{Goal, Pose, PoseBox, Start as WireStart};
 use schemas::ConfigRecord;
 
-use gripper_bridge::run::{event_line, Progress as RunProgress, RunOptions, Start};
+use gripper_bridge::bridge::ExecOptions;
+use gripper_bridge::exec_ipc::{ExecutorClient, ProgressWatch};
 use planner_render::{self as render, Scene};
 use planner_server::client::PlannerClient;
+use schemas::executor::{
+    request_flags, ExecRequest, GoalKind, Outcome, ProgressKind, Reason, ReplyStatus, RequestKind,
+    StartKind,
+};
 
 use super::services;
 
@@ -324,59 +332,122 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             signal_hook::flag::register(sig, sim.stop_flag())
                 .context("cannot install signal handler")?;
         }
-        let opts = RunOptions {
-            service: service.clone(),
+        // The goal goes to an executor, as a cell controller sends it: it plans through
+        // the server, captures the object, runs the plan and reports its progress.
+        let exec_name = format!("{service}/executor");
+        let executor = services::executor(
+            exec_name.clone(),
+            service.clone(),
             controller,
-            graph: Some(graph_path.clone()),
-            state_file: None,
-            place: false,
-            robust: true,
-            ack_timeout: Duration::from_millis(1000),
-            heartbeat_timeout: Duration::from_millis(500),
-            connect_timeout: Duration::from_secs(5),
-            cancel: None,
-        };
-        let total = reply.num_steps();
-        let outcome = gripper_bridge::run::run(&Start::Capture { observed, to }, &opts, &mut |p| {
-            if let RunProgress::Event(e) = p {
-                if let Some(line) = event_line(e, total) {
-                    outln!("{line}");
-                }
-            }
-        })
-        .context("the bridge could not run the plan")?;
-        sim.stop()?;
-        check("the execution")?;
-        if outcome.path != path_ids {
+            graph_path.clone(),
+            ExecOptions {
+                ack_timeout: Duration::from_millis(1000),
+                heartbeat_timeout: Duration::from_millis(500),
+                connect_timeout: Duration::from_secs(5),
+                ..ExecOptions::default()
+            },
+        )?;
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, executor.stop_flag())
+                .context("cannot install signal handler")?;
+        }
+        // Subscribed before the goal is sent, so that none of its messages is missed.
+        let mut watch =
+            ProgressWatch::open(&exec_name).context("cannot watch the demo's executor")?;
+        let mut exec_client = ExecutorClient::connect(&exec_name, Duration::from_secs(5))
+            .context("cannot reach the demo's executor")?;
+        let mut goal = ExecRequest::new(RequestKind::Submit);
+        goal.start_kind = StartKind::Observed as u32;
+        goal.observed_base_face = observed.pose.base_face;
+        goal.observed_x = observed.pose.x;
+        goal.observed_y = observed.pose.y;
+        goal.observed_theta = observed.pose.theta;
+        goal.observed_dx = observed.dx;
+        goal.observed_dy = observed.dy;
+        goal.observed_dtheta = observed.dtheta;
+        goal.goal_kind = GoalKind::Config as u32;
+        goal.goal = to;
+        goal.flags = request_flags::ROBUST;
+        let steps = reply.num_steps();
+        let accepted = exec_client
+            .request(goal)
+            .context("submitting the goal to the executor")?;
+        if accepted.status != ReplyStatus::Ok as u32 {
             bail!(
-                "the bridge ran {:?}, not the plan the demo asked for {path_ids:?}",
-                outcome.path
+                "the executor refused the goal: {}",
+                ReplyStatus::from_u32(accepted.status).map_or("?", ReplyStatus::name)
             );
         }
-        if let Some(f) = &outcome.report.failure {
+        outln!(
+            "  goal {} accepted by the executor `{exec_name}`",
+            accepted.goal_id
+        );
+        let mut ran = Vec::new();
+        let mut messages = 0usize;
+        let finished = loop {
+            check("the execution")?;
+            let Some(p) = watch
+                .next(Duration::from_millis(100))
+                .context("watching the executor's progress")?
+            else {
+                continue;
+            };
+            if p.goal_id != accepted.goal_id {
+                continue;
+            }
+            messages += 1;
+            match ProgressKind::from_u32(p.kind) {
+                Some(ProgressKind::CaptureStarted) => outln!(
+                    "  capture by configuration {}: jaw open, pins out, jaw closing ...",
+                    p.to_config
+                ),
+                Some(ProgressKind::Captured) => {
+                    outln!(
+                        "  capture: done, the object held at configuration {}'s pose",
+                        p.to_config
+                    );
+                    ran.push(p.to_config);
+                }
+                Some(ProgressKind::StepStarted) => outln!(
+                    "  step {}/{}: {} -> {} ...",
+                    p.step,
+                    p.steps,
+                    p.from_config,
+                    p.to_config
+                ),
+                Some(ProgressKind::StepDone) => {
+                    outln!("  step {}/{}: done", p.step, p.steps);
+                    ran.push(p.to_config);
+                }
+                Some(ProgressKind::Finished) => break p,
+                _ => {}
+            }
+        };
+        executor.stop()?;
+        sim.stop()?;
+        check("the execution")?;
+        if Outcome::from_u32(finished.outcome) != Some(Outcome::Succeeded) {
             bail!(
-                "the run failed at {} of {}: {}; see the simulator's log {}",
-                if f.step == 0 {
-                    "the capture".to_string()
-                } else {
-                    format!("step {}", f.step)
-                },
-                total,
-                f.fault,
+                "the goal ended {} ({}) at step {} phase {}: {}; see the simulator's log {}",
+                Outcome::from_u32(finished.outcome).map_or("?", Outcome::name),
+                Reason::from_u32(finished.reason).map_or("no reason", Reason::name),
+                finished.step,
+                finished.phase,
+                finished.text().unwrap_or(""),
                 dir.join("simulator.log").display()
             );
         }
-        if let Some(err) = outcome.report.final_pose_error {
-            outln!(
-                "success: the object is at configuration {to}'s pose (error {err:.2e}, \
-                 tolerance {:.2e})",
-                outcome.report.pose_tolerance
-            );
+        if ran != path_ids {
+            bail!("the executor ran {ran:?}, not the plan the demo asked for {path_ids:?}");
         }
+        outln!(
+            "success: the executor reports the object at configuration {to} ({messages} \
+             progress messages)"
+        );
         times.push((
-            "execute (bridge + simulator)".into(),
+            "execute (executor + simulator)".into(),
             start.elapsed(),
-            format!("capture + {total} steps, success"),
+            format!("capture + {steps} steps, success"),
         ));
     }
     server.stop()?;

@@ -1,7 +1,9 @@
-//! The demo's planner server and simulated controller, each on a thread of this process.
+//! The demo's planner server, simulated controller and executor, each on a thread of this
+//! process.
 //!
-//! Both talk iceoryx2 exactly as they do in their own processes (`planner serve`,
-//! `gripper-bridge sim`): the demo's client and bridge reach them over shared memory,
+//! They talk iceoryx2 exactly as they do in their own processes (`planner serve`,
+//! `gripper-bridge sim`, `gripper-bridge executor`): the demo's clients reach them over
+//! shared memory,
 //! so the demo shows the real path of a request. Dropping a [`Service`] stops its loop
 //! and joins its thread, so no path out of the demo leaves one running.
 
@@ -12,6 +14,8 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use anyhow::{anyhow, Context, Result};
+use gripper_bridge::bridge::ExecOptions;
+use gripper_bridge::service::ServiceOptions;
 use gripper_bridge::sim_process::{serve, SimProcessOptions, SimSignals};
 use gripper_sim::geometry::ObjectModel;
 use gripper_sim::sim::{SimMotion, SimOptions, World};
@@ -151,4 +155,28 @@ pub fn simulator(
             Ok(())
         },
     )
+}
+
+/// The executor `name` (as `gripper-bridge executor` serves it), running goals planned by
+/// the server on `planner` on the controller `controller`.
+pub fn executor(
+    name: String,
+    planner: String,
+    controller: String,
+    graph: PathBuf,
+    exec: ExecOptions,
+) -> Result<Service> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let shutdown = stop.clone();
+    spawn("executor", stop, move |ready| {
+        let opts = ServiceOptions {
+            name,
+            planner,
+            controller,
+            graph: Some(graph),
+            exec,
+        };
+        gripper_bridge::service::serve(&opts, shutdown, ready)?;
+        Ok(())
+    })
 }

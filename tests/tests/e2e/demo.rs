@@ -205,6 +205,11 @@ fn demo_runs_to_success_and_leaves_nothing_behind() {
         stdout.contains("capture: done") && stdout.contains("robust plan: capture by"),
         "no capture in the demo:\n{stdout}"
     );
+    // The goal goes through the executor, whose progress the demo prints.
+    assert!(
+        stdout.contains("accepted by the executor") && stdout.contains("progress messages)"),
+        "the demo did not run its goal through the executor:\n{stdout}"
+    );
     for name in ["capture.svg", "plan.svg", "graph.svg"] {
         let p = out.join(name);
         let svg = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
