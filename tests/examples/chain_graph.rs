@@ -13,33 +13,9 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
-use planner_core::graph_file::{write_graph, GraphData, GraphMeta, ObjectMeta};
+use planner_core::graph_file::{write_graph, GraphData, GraphMeta};
 use planner_core::Gripper;
 use schemas::ConfigRecord;
-
-/// A 10 mm cube.
-fn cube() -> ObjectMeta {
-    let vertices = (0..8u32)
-        .map(|i| {
-            [
-                10.0 * (i & 1) as f64,
-                10.0 * ((i >> 1) & 1) as f64,
-                10.0 * ((i >> 2) & 1) as f64,
-            ]
-        })
-        .collect();
-    ObjectMeta {
-        vertices,
-        faces: vec![
-            vec![0, 2, 3, 1],
-            vec![4, 5, 7, 6],
-            vec![0, 1, 5, 4],
-            vec![2, 6, 7, 3],
-            vec![0, 4, 6, 2],
-            vec![1, 3, 7, 5],
-        ],
-    }
-}
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -72,7 +48,7 @@ fn main() -> Result<()> {
     let mut gripper = Gripper::bundled();
     gripper.jaw_max = 100.0;
     let meta = GraphMeta {
-        object: cube(),
+        object: e2e_tests::cube_meta(),
         gripper,
         object_source: "synthetic chain (clients' test fixture)".into(),
         gripper_source: "bundled".into(),

@@ -189,3 +189,28 @@ fn prune(dir: &Path, keep: &Path) {
         }
     }
 }
+
+/// A 10 mm cube as a graph file's object (six faces; the synthetic graphs of the server
+/// tests and the clients' chain fixture rest on it).
+pub fn cube_meta() -> ObjectMeta {
+    let vertices = (0..8u32)
+        .map(|i| {
+            [
+                10.0 * (i & 1) as f64,
+                10.0 * ((i >> 1) & 1) as f64,
+                10.0 * ((i >> 2) & 1) as f64,
+            ]
+        })
+        .collect();
+    ObjectMeta {
+        vertices,
+        faces: vec![
+            vec![0, 2, 3, 1],
+            vec![4, 5, 7, 6],
+            vec![0, 1, 5, 4],
+            vec![2, 6, 7, 3],
+            vec![0, 4, 6, 2],
+            vec![1, 3, 7, 5],
+        ],
+    }
+}

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-use planner_core::graph_file::{write_graph, Graph, GraphData, GraphMeta, ObjectMeta};
+use planner_core::graph_file::{write_graph, Graph, GraphData, GraphMeta};
 use planner_core::search::Searcher;
 use planner_core::Gripper;
 use planner_server::client::{ClientError, PlannerClient};
@@ -134,30 +134,8 @@ pub(crate) fn connect(service: &str) -> PlannerClient {
 // Synthetic graphs
 // ---------------------------------------------------------------------------------------
 
-/// A 10 mm cube: 6 faces, so base faces 4 and 5 can be left without configurations.
-fn cube() -> ObjectMeta {
-    let mut vertices = Vec::new();
-    for i in 0..8u32 {
-        vertices.push([
-            10.0 * (i & 1) as f64,
-            10.0 * ((i >> 1) & 1) as f64,
-            10.0 * ((i >> 2) & 1) as f64,
-        ]);
-    }
-    ObjectMeta {
-        vertices,
-        faces: vec![
-            vec![0, 2, 3, 1],
-            vec![4, 5, 7, 6],
-            vec![0, 1, 5, 4],
-            vec![2, 6, 7, 3],
-            vec![0, 4, 6, 2],
-            vec![1, 3, 7, 5],
-        ],
-    }
-}
-
-/// Half the bounding-box diagonal of [`cube`]: the server's Locate scale.
+/// Half the bounding-box diagonal of the cube ([`e2e_tests::cube_meta`]; its 6 faces
+/// let base faces 4 and 5 be left without configurations): the server's Locate scale.
 fn cube_scale() -> f64 {
     0.5 * (300.0f64).sqrt()
 }
@@ -240,7 +218,7 @@ fn synth(seed: u64, n: usize, jaw_max: f64) -> Synth {
     edges.sort_unstable();
     edges.dedup();
     let meta = GraphMeta {
-        object: cube(),
+        object: e2e_tests::cube_meta(),
         gripper,
         object_source: "e2e synthetic cube".into(),
         gripper_source: "bundled".into(),
