@@ -29,6 +29,7 @@ from typing import Union
 import iceoryx2 as iox2
 
 from . import _wire as w
+from ._open import open_served
 from .errors import (
     ConnectionLost,
     PlanError,
@@ -194,34 +195,18 @@ class PlannerClient:
             .create(iox2.ServiceType.Ipc)
         )
         deadline = time.monotonic() + self.timeout
+        self._service, self._port = open_served(
+            lambda: self._node.service_builder(name)
+            .request_response(w.WireRequest, iox2.Slice[w.PlanStep])
+            .request_header(w.WakeHeader)
+            .response_header(w.ReplyHeader)
+            .open(),
+            deadline,
+            self._no_server,
+            lambda e: f"cannot open the planner service `{service}`: {e} (a server of another "
+            f"protocol version than {w.PROTOCOL_VERSION}?)",
+        )
         pause = 0.001
-        while True:
-            try:
-                self._service = (
-                    self._node.service_builder(name)
-                    .request_response(w.WireRequest, iox2.Slice[w.PlanStep])
-                    .request_header(w.WakeHeader)
-                    .response_header(w.ReplyHeader)
-                    .open()
-                )
-                break
-            except iox2.RequestResponseOpenError as e:
-                if time.monotonic() >= deadline:
-                    if "DoesNotExist" in str(e):
-                        raise ServerNotFound(self._no_server()) from None
-                    raise PlannerError(
-                        f"cannot open the planner service `{service}`: {e} (a server of another "
-                        f"protocol version than {w.PROTOCOL_VERSION}?)"
-                    ) from e
-            time.sleep(pause)
-            pause = min(pause * 2, 0.05)
-        self._port = self._service.client_builder().create()
-        # The service can outlive its server (other clients keep it open).
-        while self._service.dynamic_config.number_of_servers == 0:
-            if time.monotonic() >= deadline:
-                raise ServerNotFound(self._no_server())
-            time.sleep(pause)
-            pause = min(pause * 2, 0.05)
         # A server creates its wake-up services before its port; the retries cover one
         # being replaced meanwhile.
         while True:

@@ -24,6 +24,7 @@ from typing import Iterator, Optional, Union
 import iceoryx2 as iox2
 
 from . import _exec_wire as x
+from ._open import open_served
 from .client import _IPC_ERRORS, _SETUP_ERRORS, _quiet_logs
 from .errors import PlannerError, PlannerTimeout, ProtocolError, ServerNotFound
 from .model import Pose, PoseBox
@@ -327,33 +328,16 @@ class ExecutorClient:
         self._notify_service = self._event("notify", x.MAX_WATCHERS, 2)
         self._listener = self._notify_service.listener_builder().create()
         deadline = time.monotonic() + self.timeout
-        pause = 0.001
         # Clients only open the request service: "no executor" must not look like silence.
-        while True:
-            try:
-                self._service = (
-                    self._node.service_builder(request_name)
-                    .request_response(x.ExecRequest, x.ExecReply)
-                    .open()
-                )
-                break
-            except iox2.RequestResponseOpenError as e:
-                if time.monotonic() >= deadline:
-                    if "DoesNotExist" in str(e):
-                        raise ServerNotFound(self._no_executor()) from None
-                    raise PlannerError(
-                        f"cannot open the executor service `{self.name}/exec/request`: {e} "
-                        f"(an executor of another protocol version than "
-                        f"{x.EXECUTOR_PROTOCOL_VERSION}?)"
-                    ) from e
-            time.sleep(pause)
-            pause = min(pause * 2, 0.05)
-        self._port = self._service.client_builder().create()
-        while self._service.dynamic_config.number_of_servers == 0:
-            if time.monotonic() >= deadline:
-                raise ServerNotFound(self._no_executor())
-            time.sleep(pause)
-            pause = min(pause * 2, 0.05)
+        self._service, self._port = open_served(
+            lambda: self._node.service_builder(request_name)
+            .request_response(x.ExecRequest, x.ExecReply)
+            .open(),
+            deadline,
+            self._no_executor,
+            lambda e: f"cannot open the executor service `{self.name}/exec/request`: {e} "
+            f"(an executor of another protocol version than {x.EXECUTOR_PROTOCOL_VERSION}?)",
+        )
         self._wake_service = self._event("wake", 2, x.MAX_CLIENTS)
         self._wake = self._wake_service.notifier_builder().create()
 
