@@ -98,7 +98,7 @@ fn estimate_edges(protos: &Prototypes, gripper: &Gripper) -> (u64, bool) {
             by_face[layer.base_face].push((i, n));
         }
     }
-    let mut rng = SplitMix(0x9e37_79b9_7f4a_7c15);
+    let mut rng = SplitMix::new(0x9e37_79b9_7f4a_7c15);
     let mut total = 0f64;
     let mut exact = true;
     // Each sampled source is tested against every target prototype of its face, so the
@@ -298,11 +298,17 @@ fn site(
     edge_site(&c, &protos.layers[c.layer as usize], frame, gripper)
 }
 
-/// A small deterministic generator: the estimate must be the same on every run.
-struct SplitMix(u64);
+/// A small deterministic generator: an estimate must be the same on every run.
+pub(crate) struct SplitMix(u64);
 
 impl SplitMix {
-    fn next(&mut self) -> u64 {
+    /// A generator started from `seed`.
+    pub(crate) fn new(seed: u64) -> SplitMix {
+        SplitMix(seed)
+    }
+
+    /// The next 64 random bits.
+    pub(crate) fn next(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
@@ -311,7 +317,7 @@ impl SplitMix {
     }
 
     /// Uniform in `0..n` (n > 0), without the modulo bias that matters at these sizes.
-    fn below(&mut self, n: u64) -> u64 {
+    pub(crate) fn below(&mut self, n: u64) -> u64 {
         ((self.next() as u128 * n as u128) >> 64) as u64
     }
 }

@@ -2,10 +2,12 @@
 //! graph file writer.
 
 use crate::budget::{estimate, human_bytes, Estimate};
+use crate::budget::{BASE_BYTES, BYTES_PER_CONFIGURATION};
 use crate::dominance::{brute_force_edges, dominance_edges, edge_sites};
 use crate::graph_file::{GraphMeta, ObjectMeta};
+use crate::grasp::survey::{survey, Survey, SURVEY_SAMPLE};
 use crate::grasp::{
-    check_limits, prototypes, EnumStats, Enumeration, Limits, Prototypes, TooLarge,
+    check_limits, prototypes, reach, EnumStats, Enumeration, Limits, Prototypes, TooLarge,
 };
 use crate::mesh::Polyhedron;
 use crate::Gripper;
@@ -58,6 +60,24 @@ pub enum BuildError {
     /// The enumeration alone would take too long.
     #[error(transparent)]
     TooLarge(#[from] TooLarge),
+    /// The configurations alone, as a survey of the prototype search estimates them
+    /// before the search starts, would not fit in the memory allowed.
+    #[error(
+        "the build would need about {} configurations ({} prototypes on {} layers, \
+         from {:.3e} candidate face triples: about {:.0} s of search here), at least {} of \
+         memory before its edges, but may use {}: simplify the mesh (fewer faces), use a \
+         smaller gripper (grid or extension range), or raise the limit (--max-memory)",
+        survey.configurations, survey.prototypes, survey.layers, survey.candidates as f64,
+        survey.seconds, human_bytes(*bytes), human_bytes(*max_bytes)
+    )]
+    SurveyOverMemory {
+        /// What the survey found.
+        survey: Survey,
+        /// The least memory the build would take.
+        bytes: u64,
+        /// The limit.
+        max_bytes: u64,
+    },
     /// The graph would not fit in the memory allowed.
     #[error(
         "the build would need {estimate} but may use {}: simplify the mesh, use a smaller \
@@ -122,6 +142,7 @@ pub fn build_within(
     progress: &dyn Progress,
 ) -> Result<Built, BuildError> {
     check_limits(poly, &limits.enumeration)?;
+    survey_within(poly, gripper, limits, progress)?;
     let protos = prototypes(poly, gripper, progress);
     let estimate = estimate(&protos, gripper, limits.label_bytes);
     if let Some(max_bytes) = limits.max_bytes {
@@ -136,6 +157,47 @@ pub fn build_within(
     Ok(finish(
         poly, gripper, sources, method, protos, estimate, progress,
     ))
+}
+
+/// Before a prototype search too large to be cheap, estimates what it will find from a
+/// sample; refuses when the configurations alone would pass the memory limit, and tells
+/// `progress` how long the search will take when that is more than a few seconds.
+fn survey_within(
+    poly: &Polyhedron,
+    gripper: &Gripper,
+    limits: &BuildLimits,
+    progress: &dyn Progress,
+) -> Result<(), BuildError> {
+    let candidates = reach::candidate_triples(&reach::pin_faces(poly));
+    if candidates <= SURVEY_SAMPLE as u128 {
+        // At most a fraction of a second of search: the estimate after it decides.
+        return Ok(());
+    }
+    let survey = survey(poly, gripper);
+    let bytes = BASE_BYTES
+        .saturating_add(survey.enumeration_bytes())
+        .saturating_add(
+            survey
+                .configurations
+                .saturating_mul(BYTES_PER_CONFIGURATION),
+        );
+    if let Some(max_bytes) = limits.max_bytes {
+        if bytes > max_bytes {
+            return Err(BuildError::SurveyOverMemory {
+                survey,
+                bytes,
+                max_bytes,
+            });
+        }
+    }
+    if survey.seconds > 5.0 {
+        progress.note(&format!(
+            "searching {:.3e} candidate face triples for about {} prototypes (about {} \
+             configurations): about {:.0} s here",
+            survey.candidates as f64, survey.prototypes, survey.configurations, survey.seconds
+        ));
+    }
+    Ok(())
 }
 
 fn meta(

@@ -8,6 +8,8 @@ pub trait Progress: Sync {
     fn advance(&self, n: u64);
     /// The stage is over.
     fn finish(&self);
+    /// Something the user should know before a long stage (an estimate of its work).
+    fn note(&self, _message: &str) {}
 }
 
 /// Progress that shows nothing.

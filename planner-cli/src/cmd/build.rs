@@ -143,6 +143,10 @@ impl Progress for Bars {
             }
         }
     }
+
+    fn note(&self, message: &str) {
+        cli_contract::errln!("{message}");
+    }
 }
 
 /// Ends the process on SIGINT or SIGTERM after removing the temporary file of a graph

@@ -24,6 +24,7 @@ use schemas::ConfigRecord;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 pub mod reach;
+pub mod survey;
 
 /// A layer: one position prototype, all of whose configurations share θ.
 #[derive(Clone, Debug)]

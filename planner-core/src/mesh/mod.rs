@@ -56,6 +56,7 @@ mod loops;
 mod merge;
 mod obj;
 mod off;
+pub mod sample;
 mod soup;
 mod stl;
 mod text;

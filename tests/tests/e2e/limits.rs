@@ -173,51 +173,9 @@ fn reader(pipe: Option<impl Read + Send + 'static>) -> std::thread::JoinHandle<S
 // Objects and grippers
 // ---------------------------------------------------------------------------------------
 
-/// A UV sphere of radius `radius` as OBJ text: `segments` around, `rings` from pole to
-/// pole, so `segments × rings` faces (triangles at the poles, planar trapezoids between):
-/// exactly convex, with no two faces coplanar — what a tessellated round part looks like.
+/// A UV sphere of `segments × rings` faces as OBJ text (the library's sample).
 fn uv_sphere(segments: usize, rings: usize, radius: f64) -> String {
-    use std::f64::consts::PI;
-    let mut obj = String::new();
-    obj.push_str(&format!("v 0 0 {}\n", -radius));
-    for i in 1..rings {
-        let phi = -PI / 2.0 + PI * i as f64 / rings as f64;
-        for j in 0..segments {
-            let th = 2.0 * PI * j as f64 / segments as f64;
-            obj.push_str(&format!(
-                "v {:.12} {:.12} {:.12}\n",
-                radius * phi.cos() * th.cos(),
-                radius * phi.cos() * th.sin(),
-                radius * phi.sin()
-            ));
-        }
-    }
-    obj.push_str(&format!("v 0 0 {radius}\n"));
-    // OBJ indices from 1; ring i (1..rings) vertex j at 2 + (i - 1) * segments + j.
-    let at = |i: usize, j: usize| 2 + (i - 1) * segments + j % segments;
-    let top = 2 + (rings - 1) * segments;
-    for j in 0..segments {
-        obj.push_str(&format!("f 1 {} {}\n", at(1, j + 1), at(1, j)));
-    }
-    for i in 1..rings - 1 {
-        for j in 0..segments {
-            obj.push_str(&format!(
-                "f {} {} {} {}\n",
-                at(i, j),
-                at(i, j + 1),
-                at(i + 1, j + 1),
-                at(i + 1, j)
-            ));
-        }
-    }
-    for j in 0..segments {
-        obj.push_str(&format!(
-            "f {top} {} {}\n",
-            at(rings - 1, j),
-            at(rings - 1, j + 1)
-        ));
-    }
-    obj
+    planner_core::mesh::sample::uv_sphere_obj(segments, rings, radius)
 }
 
 /// The bundled gripper's TOML with the key `key` set to `value`.
@@ -317,6 +275,40 @@ fn a_mesh_of_2000_faces_is_refused_within_seconds_with_the_estimate_and_advice()
             .all(|e| !e.file_name().to_string_lossy().ends_with(".tmp")),
         "a refused build left a temporary file"
     );
+}
+
+/// A mesh of a few hundred faces (where the search for prototypes alone used to run for
+/// minutes before any estimate) is refused within seconds: a survey of a sample of its
+/// face triples estimates the configurations, and they alone do not fit. The estimate is
+/// the library's.
+#[test]
+fn a_mesh_of_192_faces_is_refused_within_seconds_by_the_survey() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let text = uv_sphere(16, 12, 20.0);
+    let mesh = write(dir.path(), "sphere-192.obj", &text);
+    let out = dir.path().join("sphere.graph");
+    let ran = run_limited(
+        &["build", "--object", s(&mesh), "--out", s(&out)],
+        Duration::from_secs(60),
+    );
+    let msg = ran.assert_refused();
+    assert!(
+        ran.elapsed < Duration::from_secs(20),
+        "refused only after {:?}",
+        ran.elapsed
+    );
+    let poly = Polyhedron::from_obj_str(&text, "sphere").expect("the sphere is a valid mesh");
+    let survey = planner_core::grasp::survey::survey(&poly, &Gripper::bundled());
+    assert!(!survey.exact);
+    for part in [
+        format!("about {} configurations", survey.configurations),
+        format!("{} prototypes", survey.prototypes),
+        "simplify the mesh".to_string(),
+    ] {
+        assert!(msg.contains(&part), "`{part}` missing from: {msg}");
+    }
+    assert!(!out.exists(), "a refused build wrote {}", out.display());
 }
 
 /// A mesh of a few dozen faces (the size that used to run for minutes in silence) builds
