@@ -20,19 +20,23 @@
 //! is estimated by sampling: a vertex that lies under many others in sampled BFS trees
 //! lies on many shortest paths, and labels it early prune the most.
 //!
-//! **Parents.** Each entry also records the vertex its hub's search came from: for an
-//! out-label entry `(h, d)` of `v`, the successor of `v` one step nearer to `h`; for an
-//! in-label entry, the predecessor. That vertex was expanded by the same search (pruned
-//! vertices are never expanded), so it has an entry for `h` at `d - 1`, and the link
-//! names that entry too: a plan is read off by following links from `s` forwards to the
-//! hub and from `t` backwards to it, one load a step.
+//! **Parents.** Each entry also links to the entry of the vertex its hub's search came
+//! from: for an out-label entry `(h, d)` of `v`, the successor of `v` one step nearer to
+//! `h`; for an in-label entry, the predecessor. That vertex was expanded by the same
+//! search (pruned vertices are never expanded), so it has an entry for `h` at `d - 1`, and
+//! the link is that entry's index: a plan is read off by following links from `s`
+//! forwards to the hub and from `t` backwards to it, one load a step. The vertex an entry
+//! belongs to is not stored: lists are laid out in vertex order, so it is the list whose
+//! range holds the index, found through a table of the list at every 64th entry
+//! ([`OwnerTable`], built when the labels are opened) and a search among the one or two
+//! lists that block spans — off the chain of loads the walk waits for.
 //!
 //! **Encoding.** An entry is one `u32`, `rank << 8 | dist`: ranks below 2^24, distances
 //! at most [`MAX_DIST`]. Each list is sorted by rank, which is also the order in which
 //! the build appends to it. A vertex's lists are `entries[offsets[v]..offsets[v + 1]]`
 //! (out) and `entries[offsets[n + v]..offsets[n + v + 1]]` (in). `parents` runs parallel
-//! to `entries`, one `u64` link each: the parent vertex in the low half, the index (in
-//! `entries`) of the parent's entry for the same hub in the high half. The graph file
+//! to `entries`, one `u32` link each: the index (in `entries`) of the parent's entry for
+//! the same hub; a vertex's own entry (distance 0) links to itself. The graph file
 //! stores these three arrays as they are (`docs/graph-format.md`).
 //!
 //! **Parallel build.** Hubs are processed in batches (1, 2, 4, … up to 64) whose
@@ -55,8 +59,11 @@ pub const MAX_CONFIGS: usize = 1 << 24;
 /// Longest distance an entry can hold (8 bits, 255 is the build's "unvisited").
 pub const MAX_DIST: u32 = 254;
 
-/// Bytes per label entry in the file: the packed entry (4) and its parent link (8).
-pub const BYTES_PER_ENTRY: u64 = 12;
+/// Bytes per label entry in the file: the packed entry (4) and its parent link (4).
+pub const BYTES_PER_ENTRY: u64 = 8;
+
+/// Entries per block of the [`OwnerTable`].
+const OWNER_BLOCK: usize = 64;
 
 /// Largest batch of hubs searched in parallel.
 const MAX_BATCH: usize = 64;
@@ -126,7 +133,7 @@ impl<'a> Adjacency<'a> {
 pub(crate) struct Labels {
     pub(crate) offsets: Vec<u64>,
     pub(crate) entries: Vec<u32>,
-    pub(crate) parents: Vec<u64>,
+    pub(crate) parents: Vec<u32>,
 }
 
 fn pack(rank: u32, dist: u8) -> u32 {
@@ -222,8 +229,11 @@ pub(crate) fn build(
                 for (packed, parent) in hits {
                     let v = (packed >> 8) as usize;
                     local[v] = lists[v].len() as u32;
-                    lists[v].push(pack(rank, packed as u8));
-                    parents[v].push(u64::from(local[parent as usize]) << 32 | u64::from(parent));
+                    push_snug(&mut lists[v], pack(rank, packed as u8));
+                    push_snug(
+                        &mut parents[v],
+                        u64::from(local[parent as usize]) << 32 | u64::from(parent),
+                    );
                 }
             }
         }
@@ -255,11 +265,23 @@ pub(crate) fn build(
             labels.entries.extend_from_slice(list);
             labels.parents.extend(links.iter().map(|&link| {
                 let (parent, at) = (link as u32, link >> 32);
-                (labels.offsets[base + parent as usize] + at) << 32 | u64::from(parent)
+                // Below `max_entries`, itself at most u32::MAX.
+                (labels.offsets[base + parent as usize] + at) as u32
             }));
         }
     }
     Ok(labels)
+}
+
+/// Pushes `x`, growing a full `list` by a quarter rather than doubling it: the lists
+/// grow over the whole build, and a doubled list is on average a third empty, which on a
+/// 12x12 grid was a gigabyte of the build's peak memory. The extra copies cost little
+/// next to the searches.
+fn push_snug<T>(list: &mut Vec<T>, x: T) {
+    if list.len() == list.capacity() {
+        list.reserve_exact((list.len() / 4).max(4));
+    }
+    list.push(x);
 }
 
 /// The entry budget as the parallel searches of one batch see it.
@@ -534,22 +556,69 @@ pub(crate) struct LabelView<'a> {
     n: usize,
     offsets: &'a [u64],
     entries: &'a [u32],
-    parents: &'a [u64],
+    parents: &'a [u32],
+    owners: &'a OwnerTable,
+}
+
+/// The list holding every 64th label entry: with the offsets, which list (so which
+/// vertex) an entry index belongs to, in a few loads. Built from the offsets in one pass.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub(crate) struct OwnerTable {
+    /// `lists[b]`: the list holding entry `b * OWNER_BLOCK`, then one past the last list.
+    lists: Vec<u32>,
+}
+
+impl OwnerTable {
+    /// The table of labels laid out by `offsets` (2n + 1 of them; empty for none) over
+    /// `entries` entries. Any offsets give a table (a damaged file gives wrong owners,
+    /// which the walk's checks catch).
+    pub(crate) fn new(offsets: &[u64], entries: usize) -> OwnerTable {
+        let num_lists = offsets.len().saturating_sub(1);
+        let mut lists = Vec::with_capacity(entries / OWNER_BLOCK + 2);
+        let mut list = 0usize;
+        for k in (0..entries).step_by(OWNER_BLOCK) {
+            while list + 1 < num_lists && offsets[list + 1] <= k as u64 {
+                list += 1;
+            }
+            lists.push(list as u32);
+        }
+        lists.push(num_lists.saturating_sub(1) as u32);
+        OwnerTable { lists }
+    }
+
+    /// The vertex whose list (of either direction) holds entry `k`, if any.
+    fn vertex(&self, offsets: &[u64], n: usize, k: usize) -> Option<u32> {
+        let b = k / OWNER_BLOCK;
+        let (mut list, last) = (
+            *self.lists.get(b)? as usize,
+            *self.lists.get(b + 1)? as usize,
+        );
+        // Lists average more entries than a block, so this runs once or twice.
+        while list < last && *offsets.get(list + 1)? <= k as u64 {
+            list += 1;
+        }
+        let (start, end) = (*offsets.get(list)?, *offsets.get(list + 1)?);
+        (start as usize <= k && k < end as usize)
+            .then(|| (if list < n { list } else { list - n }) as u32)
+    }
 }
 
 impl<'a> LabelView<'a> {
     /// A view of `n` vertices' labels; `None` for a file without labels (empty offsets).
+    /// `owners` is [`OwnerTable::new`] of these offsets.
     pub(crate) fn new(
         n: usize,
         offsets: &'a [u64],
         entries: &'a [u32],
-        parents: &'a [u64],
+        parents: &'a [u32],
+        owners: &'a OwnerTable,
     ) -> Option<LabelView<'a>> {
         (!offsets.is_empty()).then_some(LabelView {
             n,
             offsets,
             entries,
             parents,
+            owners,
         })
     }
 
@@ -665,60 +734,72 @@ impl<'a> LabelView<'a> {
         best
     }
 
-    /// The parent recorded in entry `k`, which must be for hub `rank` at distance `dist`,
-    /// and the index of the parent's own entry for that hub; `None` if the entry is not
-    /// what it should be (damaged labels).
-    fn parent_at(&self, k: usize, rank: u32, dist: u32) -> Option<(u32, usize)> {
+    /// The link of entry `k`, which must be for hub `rank` at distance `dist`: the index
+    /// of the parent's entry for that hub; `None` if the entry is not what it should be
+    /// (damaged labels).
+    fn link(&self, k: usize, rank: u32, dist: u32) -> Option<usize> {
         let e = *self.entries.get(k)?;
-        let link = *self.parents.get(k)?;
-        let (p, next) = (link as u32, (link >> 32) as usize);
-        (rank_of(e) == rank && dist_of(e) == dist && (p as usize) < self.n).then_some((p, next))
+        let next = *self.parents.get(k)? as usize;
+        (rank_of(e) == rank && dist_of(e) == dist).then_some(next)
     }
 
     /// Writes a shortest plan from `s` to `t` through `m` into `path` (start and goal
     /// included). `false` if the labels do not hold the chains they should (a damaged
     /// file); `path` is then unspecified.
     ///
-    /// Each step is one load: an entry's link names the parent and the parent's entry for
-    /// the same hub. The walk from `s` to the hub and the one from `t` back to it are
-    /// independent chains of such loads; taking them in lock-step lets the processor
-    /// overlap their cache misses.
+    /// Two passes. First the links, from `s` forwards to the hub and from `t` backwards to
+    /// it: each a load that waits on the one before, so the two chains are taken in
+    /// lock-step to overlap their cache misses, and nothing else is done on the way. Then
+    /// the vertex of every entry reached, through the [`OwnerTable`]: loads independent
+    /// of each other, which the processor overlaps freely.
     pub(crate) fn path(&self, s: u32, t: u32, m: Meeting, path: &mut Vec<u32>) -> bool {
         self.walk_both(s, t, m, path).is_some()
     }
 
     fn walk_both(&self, s: u32, t: u32, m: Meeting, path: &mut Vec<u32>) -> Option<()> {
         let (hub_at, rank) = (m.to_hub as usize, m.hub_rank);
+        let last = m.steps() as usize;
         path.clear();
-        path.resize(m.steps() as usize + 1, 0);
-        let (mut a, mut ka, mut da) = (s, m.out_entry, m.to_hub);
-        let (mut b, mut kb, mut db) = (t, m.in_entry, m.from_hub);
-        path[0] = s;
-        *path.last_mut()? = t;
+        path.resize(last + 1, 0);
+        let (mut ka, mut da) = (m.out_entry, m.to_hub);
+        let (mut kb, mut db) = (m.in_entry, m.from_hub);
+        // Entry indices fit in 32 bits (the build refuses more entries).
+        path[0] = u32::try_from(ka).ok()?;
+        path[last] = u32::try_from(kb).ok()?;
         while da > 0 || db > 0 {
             if da > 0 {
-                (a, ka) = self.parent_at(ka, rank, da)?;
+                ka = self.link(ka, rank, da)?;
                 da -= 1;
-                path[hub_at - da as usize] = a;
+                path[hub_at - da as usize] = u32::try_from(ka).ok()?;
             }
             if db > 0 {
-                (b, kb) = self.parent_at(kb, rank, db)?;
+                kb = self.link(kb, rank, db)?;
                 db -= 1;
-                path[hub_at + db as usize] = b;
+                path[hub_at + db as usize] = u32::try_from(kb).ok()?;
             }
         }
-        // Both walks end on the hub, at its own entry (distance 0, its own parent).
-        let (pa, _) = self.parent_at(ka, rank, 0)?;
-        let (pb, _) = self.parent_at(kb, rank, 0)?;
-        (a == b && pa == a && pb == b).then_some(())
+        // Both chains end on the hub's own entries (distance 0, linking to themselves),
+        // one in its out-label and one in its in-label.
+        if self.link(ka, rank, 0)? != ka || self.link(kb, rank, 0)? != kb {
+            return None;
+        }
+        let owner = |k: usize| self.owners.vertex(self.offsets, self.n, k);
+        if owner(ka)? != owner(kb)? {
+            return None;
+        }
+        for v in path.iter_mut() {
+            *v = owner(*v as usize)?;
+        }
+        (path[0] == s && path[last] == t).then_some(())
     }
 }
 
 /// The checks a reader runs when asked to verify consistency: every list strictly
-/// increasing by rank with ranks below `n`, every link into its parent's list, and a
-/// distance-0 entry only for the vertex itself (linking to itself). `Err` names the
-/// first offending list. Whether a link's target is for the same hub one step nearer is
-/// not checked here (a random read per entry); the walk checks it at every step.
+/// increasing by rank with ranks below `n`, every link to an entry of the same direction,
+/// and a distance-0 entry, and only it, linking to itself. `Err` names the first
+/// offending list. Whether a link's target is for the same hub one step nearer, on a
+/// neighbour, is not checked here (a random read per entry); the walk checks the hub and
+/// distance at every step, and every plan is checked against the edges.
 pub(crate) fn check_entries(view: &LabelView) -> Result<(), String> {
     let n = view.n;
     let total = view.entries.len();
@@ -733,8 +814,7 @@ pub(crate) fn check_entries(view: &LabelView) -> Result<(), String> {
         for k in range {
             let e = view.entries[k];
             let rank = rank_of(e);
-            let link = view.parents.get(k).copied().unwrap_or(u64::MAX);
-            let (parent, at) = (link as u32 as usize, (link >> 32) as usize);
+            let at = view.parents.get(k).map_or(usize::MAX, |&p| p as usize);
             if i64::from(rank) <= prev || rank as usize >= n {
                 return Err(format!(
                     "{dir}-label of {v}: hub ranks not strictly increasing below {n} \
@@ -743,11 +823,12 @@ pub(crate) fn check_entries(view: &LabelView) -> Result<(), String> {
             }
             prev = i64::from(rank);
             let own = dist_of(e) == 0;
-            let in_parent_list = parent < n && view.range(base + parent).contains(&at);
-            if !in_parent_list || own != (parent == v && at == k) || at >= total {
+            let bound = |i: usize| view.offsets.get(i).map_or(0, |&o| o as usize);
+            let half = bound(base)..bound(base + n);
+            if !half.contains(&at) || own != (at == k) || at >= total {
                 return Err(format!(
                     "{dir}-label of {v}: entry for hub {rank} at distance {} links to entry \
-                     {at} of {parent}",
+                     {at}, not one of the {dir}-labels' other entries",
                     dist_of(e)
                 ));
             }
@@ -814,8 +895,12 @@ mod tests {
         }
     }
 
-    fn view<'a>(n: usize, l: &'a Labels) -> LabelView<'a> {
-        LabelView::new(n, &l.offsets, &l.entries, &l.parents).expect("labels present")
+    fn view<'a>(n: usize, l: &'a Labels, owners: &'a OwnerTable) -> LabelView<'a> {
+        LabelView::new(n, &l.offsets, &l.entries, &l.parents, owners).expect("labels present")
+    }
+
+    fn owners(l: &Labels) -> OwnerTable {
+        OwnerTable::new(&l.offsets, l.entries.len())
     }
 
     /// Every pair: the label distance is the BFS distance, and the plan read off the
@@ -823,7 +908,8 @@ mod tests {
     fn check_all_pairs(n: usize, edges: &[(u32, u32)]) {
         let g = TestGraph::new(n, edges);
         let labels = g.build(u64::MAX).expect("labels");
-        let v = view(n, &labels);
+        let table = owners(&labels);
+        let v = view(n, &labels, &table);
         check_entries(&v).expect("consistent");
         let mut path = Vec::new();
         for s in 0..n {
@@ -931,8 +1017,9 @@ mod tests {
             let entries: Vec<u32> = a.iter().chain(&b).copied().collect();
             // One vertex: its out-list, then its in-list.
             let offsets = [0, a.len() as u64, entries.len() as u64];
-            let parents = vec![0u64; entries.len()];
-            let view = LabelView::new(1, &offsets, &entries, &parents).expect("labels");
+            let parents = vec![0u32; entries.len()];
+            let table = OwnerTable::new(&offsets, entries.len());
+            let view = LabelView::new(1, &offsets, &entries, &parents, &table).expect("labels");
             proptest::prop_assert_eq!(view.distance(0, 0), merge_reference(&a, &b, a.len()));
         }
     }
@@ -950,7 +1037,8 @@ mod tests {
         let n = MAX_DIST as usize + 1;
         let g = TestGraph::new(n, &chain(n as u32));
         let labels = g.build(u64::MAX).expect("fits");
-        let m = view(n, &labels)
+        let table = owners(&labels);
+        let m = view(n, &labels, &table)
             .distance(0, n as u32 - 1)
             .expect("reachable");
         assert_eq!(m.steps(), MAX_DIST);
@@ -999,14 +1087,15 @@ mod tests {
                 let k = rng.gen_range(0..bad.entries.len());
                 match rng.gen_range(0..3) {
                     0 => bad.entries[k] = rng.gen(),
-                    1 => bad.parents[k] = rng.gen_range(0..60) | rng.gen::<u64>() << 32,
+                    1 => bad.parents[k] = rng.gen_range(0..bad.entries.len() as u32 + 5),
                     _ => {
                         let i = rng.gen_range(0..bad.offsets.len());
                         bad.offsets[i] = rng.gen_range(0..bad.entries.len() as u64 + 5);
                     }
                 }
             }
-            let v = view(40, &bad);
+            let table = owners(&bad);
+            let v = view(40, &bad, &table);
             for s in 0..40 {
                 for t in 0..40 {
                     if let Some(m) = v.distance(s, t) {

@@ -22,7 +22,7 @@ use xxhash_rust::xxh3::xxh3_64;
 pub const MAGIC: [u8; 8] = *b"\x89IHMG\r\n\x1a";
 
 /// The format version this build writes and the only one it reads.
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 
 /// Every section starts at a multiple of this many bytes: more than any element's
 /// alignment, so typed views over the map are always aligned, and a cache line, so that

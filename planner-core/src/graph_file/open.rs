@@ -8,7 +8,7 @@
 use super::format::{Kind, SccInfo, WccInfo, NO_CLOSURE, SECTION_COUNT};
 use super::validate::validate;
 use super::{GraphFileError, GraphMeta};
-use crate::labels::LabelView;
+use crate::labels::{LabelView, OwnerTable};
 use bytemuck::Pod;
 use schemas::ConfigRecord;
 use std::fs::File;
@@ -96,6 +96,9 @@ pub struct Graph {
     num_wccs: usize,
     largest_scc: usize,
     sections: [Range<usize>; SECTION_COUNT],
+    /// Which label list each 64th label entry is in (empty without labels): the walk
+    /// that reads a plan off the labels finds the vertex of an entry with it.
+    label_owners: OwnerTable,
 }
 
 impl std::fmt::Debug for Graph {
@@ -236,7 +239,7 @@ impl Graph {
         opts: &OpenOptions,
     ) -> Result<Graph, GraphFileError> {
         let v = validate(backing.bytes(), &path, opts)?;
-        Ok(Graph {
+        let mut graph = Graph {
             path,
             backing,
             meta: v.meta,
@@ -247,7 +250,11 @@ impl Graph {
             num_wccs: v.header.num_wccs as usize,
             largest_scc: v.largest_scc,
             sections: v.sections,
-        })
+            label_owners: OwnerTable::default(),
+        };
+        let entries: &[u32] = graph.view(Kind::LabelEntries);
+        graph.label_owners = OwnerTable::new(graph.view(Kind::LabelOffsets), entries.len());
+        Ok(graph)
     }
 
     /// A typed view of a section. Alignment and length were checked at open, so the
@@ -380,6 +387,7 @@ impl Graph {
             self.view(Kind::LabelOffsets),
             self.view(Kind::LabelEntries),
             self.view(Kind::LabelParents),
+            &self.label_owners,
         )
     }
 

@@ -336,11 +336,10 @@ fn check_sizes(
                 }
             }
             None if kind == Kind::LabelParents => {
-                let want = label_entries_len.checked_mul(2);
-                if want != Some(len) {
+                if len != label_entries_len {
                     return Err(blame.corrupt(
                         kind.name(),
-                        format!("length {len} bytes, expected {} (one u64 parent link per label entry)", 2 * label_entries_len),
+                        format!("length {len} bytes, expected {label_entries_len} (one u32 parent link per label entry)"),
                     ));
                 }
             }
@@ -483,7 +482,7 @@ struct Views<'a> {
     closure: &'a [u64],
     label_offsets: &'a [u64],
     label_entries: &'a [u32],
-    label_parents: &'a [u64],
+    label_parents: &'a [u32],
 }
 
 impl<'a> Views<'a> {
@@ -775,7 +774,14 @@ fn check_consistency(
             format!("predecessors of {t} list vertices without an edge to {t}"),
         ));
     }
-    if let Some(view) = LabelView::new(n, v.label_offsets, v.label_entries, v.label_parents) {
+    let owners = labels::OwnerTable::new(v.label_offsets, v.label_entries.len());
+    if let Some(view) = LabelView::new(
+        n,
+        v.label_offsets,
+        v.label_entries,
+        v.label_parents,
+        &owners,
+    ) {
         labels::check_entries(&view).map_err(|r| corrupt("label_entries", r))?;
     }
     Ok(())

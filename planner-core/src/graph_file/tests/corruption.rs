@@ -55,13 +55,13 @@ fn every_header_field_is_checked() {
         Err(
             e @ GraphFileError::UnsupportedVersion {
                 found: 3,
-                expected: 4,
+                expected: 5,
                 ..
             },
         ) => {
             let text = e.to_string();
             assert!(
-                text.contains("version 4")
+                text.contains("version 5")
                     && text.contains("version 3")
                     && text.contains("rebuild"),
                 "{e}"
@@ -526,6 +526,8 @@ fn damaged_labels_are_refused_and_never_give_a_false_plan() {
         .find(|&l| offsets[l + 1] - offsets[l] >= 2)
         .expect("a label with two entries");
     let second = offsets[two] as usize + 1;
+    // An entry of the other direction's lists than `two`'s.
+    let other = if two < n { offsets[n] } else { 0 };
     type Damage = Box<dyn Fn(&mut [u8])>;
     // (what, section damaged, section blamed, caught by the always-on checks)
     let cases: Vec<(&str, Kind, Damage, &str, bool)> = vec![
@@ -551,16 +553,16 @@ fn damaged_labels_are_refused_and_never_give_a_false_plan() {
             false,
         ),
         (
-            "link out of the parent's list",
+            "link out of the entries",
             Kind::LabelParents,
-            Box::new(move |b| put_u32(b, lp.start + 8 * second + 4, u32::MAX)),
+            Box::new(move |b| put_u32(b, lp.start + 4 * second, u32::MAX)),
             "label_entries",
             false,
         ),
         (
-            "parent out of range",
+            "link into the other direction's labels",
             Kind::LabelParents,
-            Box::new(move |b| put_u32(b, lp.start + 8 * second, n as u32)),
+            Box::new(move |b| put_u32(b, lp.start + 4 * second, other as u32)),
             "label_entries",
             false,
         ),
