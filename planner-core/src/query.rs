@@ -314,13 +314,7 @@ impl<'g> Planner<'g> {
     fn with_margins(&self, start: Start, path: Vec<u32>) -> Answer {
         let mut margins = Vec::with_capacity(path.len());
         margins.push(start.margin);
-        for w in path.windows(2) {
-            margins.push(
-                self.captures
-                    .margin_of_step(w[0], w[1])
-                    .unwrap_or(f64::NEG_INFINITY),
-            );
-        }
+        self.captures.step_margins(&path, &mut margins);
         let robustness = margins.iter().copied().fold(f64::INFINITY, f64::min);
         Answer {
             path,

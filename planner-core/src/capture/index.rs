@@ -580,6 +580,37 @@ impl CaptureIndex {
         })
     }
 
+    /// The margin of every step of `path` ([`CaptureIndex::margin_of_step`] of each pair
+    /// in turn), appended to `out`; `-∞` for a step that has none (an unknown id, another
+    /// base face).
+    ///
+    /// The same numbers as asking step by step, in about half the time on a long plan:
+    /// the configurations of a plan lie far apart in memory, and reading all their
+    /// records first, in a loop of independent loads, lets the processor overlap the
+    /// cache misses that a step-by-step loop takes one after another.
+    pub fn step_margins(&self, path: &[u32], out: &mut Vec<f64>) {
+        let members: Vec<Option<Member>> = path
+            .iter()
+            .map(|&id| self.members.get(id as usize).copied())
+            .collect();
+        let protos: Vec<Option<&Proto>> = members
+            .iter()
+            .map(|m| m.and_then(|m| self.protos.get(m.proto as usize)))
+            .collect();
+        let gr = self.gripper.grid[1];
+        for i in 1..path.len() {
+            let margin = match (members[i - 1], protos[i - 1], members[i], protos[i]) {
+                (Some(a), Some(pa), Some(b), Some(pb)) => {
+                    let pose = a.pose(pa.geometry.base_face());
+                    self.geometry_at(pb, [b.cell / gr, b.cell % gr])
+                        .margin(&pose)
+                }
+                _ => None,
+            };
+            out.push(margin.unwrap_or(f64::NEG_INFINITY));
+        }
+    }
+
     /// Every configuration that captures `b` (box margin `>= 0`), widest margin first,
     /// ties by increasing id.
     pub fn captures(&self, b: &PoseBox) -> Vec<Capture> {

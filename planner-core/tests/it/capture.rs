@@ -245,6 +245,49 @@ fn step_margins_agree_with_the_edges() {
     ));
 }
 
+/// The margins of a whole path at once are those of its steps asked one by one, bit for
+/// bit, with `-∞` where a step has none (another base face, an unknown id).
+#[test]
+fn step_margins_of_a_path_are_those_of_its_steps() {
+    let f = default_graph();
+    let mut rng = StdRng::seed_from_u64(3);
+    let n = f.graph.len() as u32;
+    let mut out = Vec::new();
+    for len in [0usize, 1, 2, 5, 17, 40] {
+        // A walk along the edges (real steps, margins >= -τ), broken at one step.
+        let mut path = vec![rng.gen_range(0..n)];
+        while path.len() < len {
+            let last = *path.last().expect("non-empty");
+            let next = match f.graph.successors(last) {
+                [] => rng.gen_range(0..n),
+                s => s[rng.gen_range(0..s.len())],
+            };
+            path.push(next);
+        }
+        path.truncate(len);
+        if len == 40 {
+            path[20] = n + 3;
+            path[30] = rng.gen_range(0..n);
+        }
+        out.clear();
+        out.push(7.0);
+        f.index.step_margins(&path, &mut out);
+        assert_eq!(
+            out.len(),
+            len.max(1),
+            "one margin a step, after what was there"
+        );
+        assert_eq!(out[0], 7.0);
+        for (i, w) in path.windows(2).enumerate() {
+            let one = f
+                .index
+                .margin_of_step(w[0], w[1])
+                .unwrap_or(f64::NEG_INFINITY);
+            assert_eq!(out[i + 1].to_bits(), one.to_bits(), "step {i} of {path:?}");
+        }
+    }
+}
+
 /// A graph of the small graph's records with record 7 changed by `damage`.
 fn damaged(damage: impl Fn(&mut ConfigRecord)) -> Result<CaptureIndex, CaptureError> {
     damaged_at(7, damage)
