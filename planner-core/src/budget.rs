@@ -26,6 +26,12 @@ pub const BYTES_PER_EDGE: u64 = 16;
 /// Memory a build takes whatever its size (the object, the prototypes, the threads).
 pub const BASE_BYTES: u64 = 32 << 20;
 
+/// Bytes of peak memory the label build takes per byte of labels in the file, as a
+/// fraction (11/4): while it runs, every entry and its link sit in per-vertex lists (12
+/// bytes, with about a tenth of slack), and laying them out for the file adds the 8 bytes
+/// the file holds. Measured on the 12x12 grid: 2.46 GB of labels, 7.16 GB peak.
+pub const LABEL_BUILD_BYTES_PER_BYTE: (u64, u64) = (11, 4);
+
 /// What a build is expected to take.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Estimate {
@@ -65,14 +71,17 @@ pub fn human_bytes(bytes: u64) -> String {
 }
 
 /// The estimate for placing `protos` on `gripper`, with `label_bytes` of distance labels
-/// (0 for none).
+/// in the file (0 for none; the build of that many takes
+/// [`LABEL_BUILD_BYTES_PER_BYTE`] times as much).
 pub fn estimate(protos: &Prototypes, gripper: &Gripper, label_bytes: u64) -> Estimate {
     let configurations = protos.configurations(gripper);
     let (edges, edges_exact) = estimate_edges(protos, gripper);
     let bytes = BASE_BYTES
         .saturating_add(configurations.saturating_mul(BYTES_PER_CONFIGURATION))
         .saturating_add(edges.saturating_mul(BYTES_PER_EDGE))
-        .saturating_add(label_bytes);
+        .saturating_add(
+            label_bytes.saturating_mul(LABEL_BUILD_BYTES_PER_BYTE.0) / LABEL_BUILD_BYTES_PER_BYTE.1,
+        );
     Estimate {
         configurations,
         edges,

@@ -11,6 +11,7 @@ use planner_core::graph_file::{
     write_graph_with_progress, Graph, GraphData, WriteOptions, DEFAULT_LABEL_BUDGET,
 };
 use planner_core::grasp::Limits;
+use planner_core::labels::LabelsSkipped;
 use planner_core::mesh::Polyhedron;
 use planner_core::pipeline::{build_within, BuildLimits, EdgeMethod, Progress};
 use planner_core::Gripper;
@@ -307,9 +308,15 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
             summary.label_bytes
         ),
         Some(why) => outln!(
-            "distance labels         {:>10} {}   none: {why}; plans will be searched",
+            "distance labels         {:>10} {}   none: {why}; plans will be searched{}",
             0,
-            ms(summary.label_millis as f64 / 1e3)
+            ms(summary.label_millis as f64 / 1e3),
+            if matches!(why, LabelsSkipped::OverBudget { .. }) {
+                ", hundreds of times slower on a large grid (docs/performance.md): a larger \
+                 --label-budget-mib keeps them"
+            } else {
+                ""
+            }
         ),
     }
     outln!(
