@@ -27,10 +27,10 @@ pub const BYTES_PER_EDGE: u64 = 16;
 pub const BASE_BYTES: u64 = 32 << 20;
 
 /// Bytes of peak memory the label build takes per byte of labels in the file, as a
-/// fraction (11/4): while it runs, every entry and its link sit in per-vertex lists (12
-/// bytes, with about a tenth of slack), and laying them out for the file adds the 8 bytes
-/// the file holds. Measured on the 12x12 grid: 2.46 GB of labels, 7.16 GB peak.
-pub const LABEL_BUILD_BYTES_PER_BYTE: (u64, u64) = (11, 4);
+/// fraction (13/4): while it runs, every entry and its link sit in per-vertex lists (12
+/// bytes, and about a third more of slack), and laying them out for the file adds the 8
+/// bytes the file holds. Measured on the 12x12 grid: 2.46 GB of labels, 8.2 GiB peak.
+pub const LABEL_BUILD_BYTES_PER_BYTE: (u64, u64) = (13, 4);
 
 /// What a build is expected to take.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]

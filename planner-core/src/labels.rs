@@ -229,11 +229,8 @@ pub(crate) fn build(
                 for (packed, parent) in hits {
                     let v = (packed >> 8) as usize;
                     local[v] = lists[v].len() as u32;
-                    push_snug(&mut lists[v], pack(rank, packed as u8));
-                    push_snug(
-                        &mut parents[v],
-                        u64::from(local[parent as usize]) << 32 | u64::from(parent),
-                    );
+                    lists[v].push(pack(rank, packed as u8));
+                    parents[v].push(u64::from(local[parent as usize]) << 32 | u64::from(parent));
                 }
             }
         }
@@ -271,17 +268,6 @@ pub(crate) fn build(
         }
     }
     Ok(labels)
-}
-
-/// Pushes `x`, growing a full `list` by a quarter rather than doubling it: the lists
-/// grow over the whole build, and a doubled list is on average a third empty, which on a
-/// 12x12 grid was a gigabyte of the build's peak memory. The extra copies cost little
-/// next to the searches.
-fn push_snug<T>(list: &mut Vec<T>, x: T) {
-    if list.len() == list.capacity() {
-        list.reserve_exact((list.len() / 4).max(4));
-    }
-    list.push(x);
 }
 
 /// The entry budget as the parallel searches of one batch see it.
