@@ -36,17 +36,17 @@ pub fn pin_faces(poly: &Polyhedron) -> Vec<Vec<usize>> {
 /// Unordered triples of pin faces over all base faces: the candidates the enumeration
 /// tests for force closure.
 pub fn candidate_triples(pin_faces: &[Vec<usize>]) -> u128 {
-    pin_faces
-        .iter()
-        .map(|u| {
-            let n = u.len() as u128;
-            if n < 3 {
-                0
-            } else {
-                n * (n - 1) * (n - 2) / 6
-            }
-        })
-        .sum()
+    pin_faces.iter().map(|u| triples_of(u.len())).sum()
+}
+
+/// Unordered triples of `n` faces.
+pub fn triples_of(n: usize) -> u128 {
+    let n = n as u128;
+    if n < 3 {
+        0
+    } else {
+        n * (n - 1) * (n - 2) / 6
+    }
 }
 
 /// Where a pin's tip centre can stand, seen from above, when it touches face `f`: the

@@ -159,14 +159,7 @@ fn survey_sampling(poly: &Polyhedron, gripper: &Gripper, size: u64) -> Survey {
 fn sample(pin_faces: &[Vec<usize>], total: u128, n: u64) -> Vec<(usize, [usize; 3])> {
     let weights: Vec<u128> = pin_faces
         .iter()
-        .map(|u| {
-            let k = u.len() as u128;
-            if k < 3 {
-                0
-            } else {
-                k * (k - 1) * (k - 2) / 6
-            }
-        })
+        .map(|u| reach::triples_of(u.len()))
         .collect();
     let mut rng = crate::budget::SplitMix::new(0x5eed_f00d_cafe_d00d);
     let mut out = Vec::with_capacity(n as usize);

@@ -223,6 +223,25 @@ fn s(p: &Path) -> &str {
 // Build: meshes and grippers too large
 // ---------------------------------------------------------------------------------------
 
+/// Builds the mesh `text` (written as `NAME.obj` in `dir`) under the address-space limit
+/// and asserts it is refused, with one message, within 20 s; the message and the output
+/// path the build was given.
+fn build_refused_within_20_s(dir: &Path, name: &str, text: &str) -> (String, PathBuf) {
+    let mesh = write(dir, &format!("{name}.obj"), text);
+    let out = dir.join(format!("{name}.graph"));
+    let ran = run_limited(
+        &["build", "--object", s(&mesh), "--out", s(&out)],
+        Duration::from_secs(60),
+    );
+    let msg = ran.assert_refused().to_string();
+    assert!(
+        ran.elapsed < Duration::from_secs(20),
+        "refused only after {:?}",
+        ran.elapsed
+    );
+    (msg, out)
+}
+
 /// The first repro: a tessellated round part of 2,000 faces used to grow to 24 GB
 /// until the kernel killed it. Under an 8 GiB address-space limit it is refused within
 /// seconds, with the library's count of the work and what to do; the numbers in the
@@ -232,18 +251,7 @@ fn a_mesh_of_2000_faces_is_refused_within_seconds_with_the_estimate_and_advice()
     let _serial = serial();
     let dir = tempfile::tempdir().expect("tempdir");
     let text = uv_sphere(50, 40, 20.0);
-    let mesh = write(dir.path(), "sphere-2000.obj", &text);
-    let out = dir.path().join("sphere.graph");
-    let ran = run_limited(
-        &["build", "--object", s(&mesh), "--out", s(&out)],
-        Duration::from_secs(60),
-    );
-    let msg = ran.assert_refused();
-    assert!(
-        ran.elapsed < Duration::from_secs(20),
-        "refused only after {:?}",
-        ran.elapsed
-    );
+    let (msg, out) = build_refused_within_20_s(dir.path(), "sphere-2000", &text);
     let poly = Polyhedron::from_obj_str(&text, "sphere").expect("the sphere is a valid mesh");
     assert_eq!(
         poly.faces().len(),
@@ -286,18 +294,7 @@ fn a_mesh_of_192_faces_is_refused_within_seconds_by_the_survey() {
     let _serial = serial();
     let dir = tempfile::tempdir().expect("tempdir");
     let text = uv_sphere(16, 12, 20.0);
-    let mesh = write(dir.path(), "sphere-192.obj", &text);
-    let out = dir.path().join("sphere.graph");
-    let ran = run_limited(
-        &["build", "--object", s(&mesh), "--out", s(&out)],
-        Duration::from_secs(60),
-    );
-    let msg = ran.assert_refused();
-    assert!(
-        ran.elapsed < Duration::from_secs(20),
-        "refused only after {:?}",
-        ran.elapsed
-    );
+    let (msg, out) = build_refused_within_20_s(dir.path(), "sphere-192", &text);
     let poly = Polyhedron::from_obj_str(&text, "sphere").expect("the sphere is a valid mesh");
     let survey = planner_core::grasp::survey::survey(&poly, &Gripper::bundled());
     assert!(!survey.exact);
