@@ -662,14 +662,18 @@ fn an_operator_estop_mid_motion_halts_the_run_in_place() {
     let at = f["schedule_seq"].as_u64().expect("a command failed");
     assert_eq!(f["step"].as_u64(), Some(at / 5 + 1));
     assert_eq!(sent(&out), place_then(0..=at));
-    // The simulator halted in that command and took nothing after it.
+    // The simulator halted in that command and took nothing after it. The stop usually
+    // lands while a command moves ("estopped"); when it lands in the gap between two
+    // commands, the next one is refused for it instead (seen once under load): either way
+    // that command is where the run halted.
     let log = read_log(&log_path);
     assert_eq!(received(&log), place_then(0..=at));
-    assert!(
-        log.iter()
-            .any(|l| l["action"] == "estopped" && sched(l) == at),
-        "{log:?}"
-    );
+    let halted = |l: &Value| {
+        l["action"] == "estopped"
+            || (l["action"] == "refused"
+                && l["detail"].as_str().is_some_and(|d| d.contains("e-stop")))
+    };
+    assert!(log.iter().any(|l| halted(l) && sched(l) == at), "{log:?}");
 }
 
 pub(crate) fn bin(name: &str, env: &str) -> PathBuf {
