@@ -372,7 +372,11 @@ impl PlannerClient {
         if self.wake.sent() || asleep {
             self.server_wakeups += 1;
         }
-        let mut backoff = Backoff::new(BackoffPolicy::CLIENT);
+        let mut backoff = Backoff::new(if asleep {
+            BackoffPolicy::CLIENT_YIELDING
+        } else {
+            BackoffPolicy::CLIENT
+        });
         loop {
             let received = pending
                 .receive()

@@ -185,6 +185,7 @@ fn run_echo(
             wake.replied(active.user_header());
             answered += 1;
         }
+        wake.hand_over();
     }
     wake.wake_all_clients();
     // Ports before the service before the node.

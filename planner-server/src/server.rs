@@ -406,6 +406,7 @@ impl<'g> Ctx<'g> {
                     return outcome;
                 }
             }
+            self.wake.hand_over();
             if control.shutdown.load(Ordering::Relaxed) {
                 return Outcome::Shutdown;
             }

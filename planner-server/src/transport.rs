@@ -198,6 +198,14 @@ impl BackoffPolicy {
         sleep_min: Duration::from_micros(20),
         sleep_max: Duration::from_micros(500),
     };
+
+    /// A client that has just woken a sleeping server: [`BackoffPolicy::CLIENT`] without
+    /// the spin. The server's wake-up takes tens of microseconds, and the scheduler often
+    /// runs it on the client's processor, which a spinning client would keep from it.
+    pub const CLIENT_YIELDING: BackoffPolicy = BackoffPolicy {
+        spin: Duration::ZERO,
+        ..BackoffPolicy::CLIENT
+    };
 }
 
 /// The state of one idle period of a polling loop.

@@ -33,7 +33,8 @@
 //! 4. blocks on its listener, at most [`IDLE_WAIT`] (so that shutdown, reload and dead-node
 //!    cleanup still run), then issues another fence before it looks at the queue.
 //!
-//! It publishes [`SERVER_AWAKE`] once it next runs out of work, so that the reply to the
+//! It publishes [`SERVER_AWAKE`] once the replies of the batch that woke it are out (in
+//! [`ServerWake::hand_over`], or when it next runs out of work), so that the reply to the
 //! request that woke it does not wait for the publishing.
 //!
 //! A client ([`ClientWake`]) sends its request, issues a sequentially consistent fence, then
@@ -69,7 +70,12 @@
 //! the request: [`WakeHeader::flags`] = [`WAKE_ME`] and its listener's id. The server then
 //! notifies that listener after it has sent the reply to that request (and on shutdown,
 //! every listener). Since the request is what tells the server, there is no race at all:
-//! the server cannot send the reply before it has read the header. A client asks when
+//! the server cannot send the reply before it has read the header. The notifications of a
+//! batch of replies go out once the batch is answered, after the server has yielded the
+//! processor once ([`ServerWake::hand_over`]): a client that found the server asleep often
+//! shares its processor with it (the scheduler woke the server there), and then reads its
+//! reply during that yield, before a notification it no longer needs costs the server a
+//! system call. A client asks when
 //! it expects a long wait: the server was asleep when it looked (the reply then comes
 //! after the server's wake-up), or the request is a Reload (answered once the new graph
 //! is loaded). It still polls first (spin, then yield) and only blocks after
@@ -114,7 +120,7 @@
 //!    reply. A client that did not set [`WAKE_ME`] gets no notification and must not block
 //!    on its listener.
 
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::sync::atomic::{fence, Ordering};
 use std::time::{Duration, Instant};
 
@@ -302,6 +308,9 @@ pub struct ServerWake {
     _client_event: EventFactory<ipc::Service>,
     /// The state last published.
     published: Cell<u64>,
+    /// The listeners of clients whose replies were sent since the last hand-over and
+    /// which asked to be woken ([`ServerWake::replied`]).
+    to_wake: RefCell<Vec<u128>>,
     /// When a failure was last logged (at most once a second).
     last_failure: Cell<Option<Instant>>,
 }
@@ -358,6 +367,7 @@ impl ServerWake {
             _server_event: server_event,
             _client_event: client_event,
             published: Cell::new(SERVER_SLEEPING),
+            to_wake: RefCell::new(Vec::with_capacity(MAX_CLIENTS)),
             last_failure: Cell::new(None),
         };
         // Clients left by a server killed while asleep believe it still sleeps: right
@@ -442,21 +452,36 @@ impl ServerWake {
         }
     }
 
-    /// Call after sending the reply to a request with this header: notifies the client's
-    /// listener if the request asked for it.
+    /// Call after sending the reply to a request with this header: the client's listener
+    /// is notified at the next [`ServerWake::hand_over`] if the request asked for it.
     pub fn replied(&self, header: &WakeHeader) {
-        let Some(id) = header.wake_listener() else {
+        if let Some(id) = header.wake_listener() {
+            self.to_wake.borrow_mut().push(id);
+        }
+    }
+
+    /// Call once a batch of requests is answered: if a reply went to a client that asked
+    /// to be woken, says [`SERVER_AWAKE`] (such a client found this server asleep and may
+    /// send again at once), yields the processor once (the client most likely shares it:
+    /// it reads its reply now), then notifies those clients' listeners. Costs one load
+    /// when no client asked (a busy server's case).
+    pub fn hand_over(&self) {
+        if self.to_wake.borrow().is_empty() {
             return;
-        };
+        }
+        // Before the yield: a client that sends again during it must not find SLEEPING,
+        // or it would ask to be woken again, and so on while it keeps the server busy.
+        self.awake();
+        std::thread::yield_now();
+        let mut to_wake = self.to_wake.borrow_mut();
         self.clients.for_each_listener(|monofier, details| {
-            if details.listener_id.value() == id {
+            if to_wake.contains(&details.listener_id.value()) {
                 // A client that is gone has nothing to wake; iceoryx2 drops the connection.
                 let _ = monofier.notify();
-                CallbackProgression::Stop
-            } else {
-                CallbackProgression::Continue
             }
+            CallbackProgression::Continue
         });
+        to_wake.clear();
     }
 
     /// Wakes every client that may block (the server drops the requests it still holds).
