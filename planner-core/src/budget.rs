@@ -27,10 +27,11 @@ pub const BYTES_PER_EDGE: u64 = 16;
 pub const BASE_BYTES: u64 = 32 << 20;
 
 /// Bytes of peak memory the label build takes per byte of labels in the file, as a
-/// fraction (13/4): while it runs, every entry and its link sit in per-vertex lists (12
-/// bytes, and about a third more of slack), and laying them out for the file adds the 8
-/// bytes the file holds. Measured on the 12x12 grid: 2.46 GB of labels, 8.2 GiB peak.
-pub const LABEL_BUILD_BYTES_PER_BYTE: (u64, u64) = (13, 4);
+/// fraction (5/2): while it runs, every entry and its link sit in per-vertex lists (12
+/// bytes, and about a third more of slack, against the file's 8), which are freed as the
+/// file's arrays are filled. Measured: 12x12 grid, 2.46 GB of labels, 6.0 GiB peak; 8x8,
+/// 0.61 GB, 1.56 GiB (about 2.3 times the labels once the rest of the build is taken off).
+pub const LABEL_BUILD_BYTES_PER_BYTE: (u64, u64) = (5, 2);
 
 /// What a build is expected to take.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -352,5 +353,18 @@ pub fn available_memory() -> Option<u64> {
     match (available, limit) {
         (Some(a), Some(l)) => Some(a.min(l)),
         (a, l) => a.or(l),
+    }
+}
+
+/// Gives memory freed by the program back to the operating system where the allocator
+/// keeps it otherwise: glibc's `malloc` returns only the top of its heap on `free`, so
+/// many small blocks freed while a large array is filled would still count towards the
+/// peak. Elsewhere a no-op.
+pub(crate) fn return_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: `malloc_trim` only releases free pages of the allocator's own arenas; it
+    // takes no pointer and is safe to call from any thread at any time.
+    unsafe {
+        libc::malloc_trim(0);
     }
 }

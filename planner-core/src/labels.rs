@@ -246,29 +246,54 @@ pub(crate) fn build(
         batch = (batch * 2).min(MAX_BATCH);
     }
 
+    let labels = flatten(
+        [(out_labels, out_parents), (in_labels, in_parents)],
+        total as usize,
+    );
+    Ok(labels)
+}
+
+/// Lays the per-vertex lists (out-lists, then in-lists, each with its links) out as the
+/// three arrays of [`Labels`], turning each link (the parent's entry within the parent's
+/// list, and the parent) into the parent's global entry index. The lists are consumed as
+/// they are copied and their memory given back as it goes, so that the build's peak is
+/// the lists' size, not the lists' plus the arrays'.
+fn flatten(directions: [(Vec<Vec<u32>>, Vec<Vec<u64>>); 2], total: usize) -> Labels {
+    let n = directions[0].0.len();
     let mut labels = Labels {
         offsets: Vec::with_capacity(2 * n + 1),
-        entries: Vec::with_capacity(total as usize),
-        parents: Vec::with_capacity(total as usize),
+        entries: Vec::with_capacity(total),
+        parents: Vec::with_capacity(total),
     };
     labels.offsets.push(0);
-    for list in out_labels.iter().chain(&in_labels) {
+    for list in directions.iter().flat_map(|(lists, _)| lists) {
         labels
             .offsets
             .push(labels.offsets[labels.offsets.len() - 1] + list.len() as u64);
     }
-    for (base, lists, parents) in [(0, &out_labels, &out_parents), (n, &in_labels, &in_parents)] {
-        for (list, links) in lists.iter().zip(parents.iter()) {
-            labels.entries.extend_from_slice(list);
+    let mut since_trim = 0usize;
+    for (base, (lists, links)) in [0, n].into_iter().zip(directions) {
+        for (list, links) in lists.into_iter().zip(links) {
+            labels.entries.extend_from_slice(&list);
             labels.parents.extend(links.iter().map(|&link| {
                 let (parent, at) = (link as u32, link >> 32);
-                // Below `max_entries`, itself at most u32::MAX.
+                // Below the entry budget, itself at most u32::MAX.
                 (labels.offsets[base + parent as usize] + at) as u32
             }));
+            since_trim += list.len();
+            drop((list, links));
+            if since_trim >= TRIM_EVERY {
+                crate::budget::return_freed_memory();
+                since_trim = 0;
+            }
         }
     }
-    Ok(labels)
+    labels
 }
+
+/// Entries copied between two returns of freed memory while flattening: 12 bytes each
+/// freed, so about 100 MB a time.
+const TRIM_EVERY: usize = 1 << 23;
 
 /// The entry budget as the parallel searches of one batch see it.
 struct Budget<'a> {
