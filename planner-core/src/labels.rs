@@ -253,12 +253,16 @@ pub(crate) fn build(
     Ok(labels)
 }
 
+/// One direction's lists as the build holds them: every vertex's entries, and beside
+/// them their links (the parent's entry within the parent's list, high half; the parent).
+type Direction = (Vec<Vec<u32>>, Vec<Vec<u64>>);
+
 /// Lays the per-vertex lists (out-lists, then in-lists, each with its links) out as the
 /// three arrays of [`Labels`], turning each link (the parent's entry within the parent's
 /// list, and the parent) into the parent's global entry index. The lists are consumed as
 /// they are copied and their memory given back as it goes, so that the build's peak is
 /// the lists' size, not the lists' plus the arrays'.
-fn flatten(directions: [(Vec<Vec<u32>>, Vec<Vec<u64>>); 2], total: usize) -> Labels {
+fn flatten(directions: [Direction; 2], total: usize) -> Labels {
     let n = directions[0].0.len();
     let mut labels = Labels {
         offsets: Vec::with_capacity(2 * n + 1),
