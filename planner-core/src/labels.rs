@@ -324,6 +324,9 @@ impl Budget<'_> {
     }
 }
 
+/// How many places ahead in a search's queue a vertex's label list is prefetched.
+const LIST_PREFETCH_DISTANCE: usize = 8;
+
 /// Entries a search finds between two reports to the shared budget.
 const REPORT_EVERY: usize = 1 << 14;
 
@@ -370,6 +373,12 @@ impl Scratch {
         let mut result = Ok(());
         while head < self.queue.len() {
             let u = self.queue[head] as usize;
+            // The list of a vertex a few places on in the queue: its header was asked for
+            // when the vertex was queued, so its address is at hand, and its first line
+            // arrives while the vertices before it are checked.
+            if let Some(&w) = self.queue.get(head + LIST_PREFETCH_DISTANCE) {
+                prefetch(&others[w as usize], 0);
+            }
             head += 1;
             let d = u32::from(self.depth[u]);
             let covered = others[u].iter().any(|&e| {
@@ -404,6 +413,7 @@ impl Scratch {
                     self.depth[vi] = (d + 1) as u8;
                     self.parent[vi] = u as u32;
                     self.queue.push(v);
+                    prefetch(others, vi);
                 }
             }
         }
