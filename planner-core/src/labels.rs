@@ -48,6 +48,7 @@
 //! and their merge order are fixed by rank, so the result does not depend on the number
 //! of threads: the same graph always gives the same bytes.
 
+use crate::prefetch::prefetch;
 use rayon::prelude::*;
 use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -546,22 +547,6 @@ impl Meeting {
     pub(crate) fn steps(&self) -> u32 {
         self.to_hub + self.from_hub
     }
-}
-
-/// A hint that `slice[i]` will be read soon (nothing, for an index out of bounds, or
-/// where there is no prefetch instruction).
-#[inline(always)]
-fn prefetch<T>(slice: &[T], i: usize) {
-    #[cfg(target_arch = "x86_64")]
-    if let Some(x) = slice.get(i) {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        // SAFETY: SSE, which the instruction needs, is part of the x86_64 baseline; a
-        // prefetch reads nothing into the program and cannot fault, and the address is
-        // that of a live element anyway.
-        unsafe { _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>()) };
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (slice, i);
 }
 
 /// Where the two label lists of a query are ([`LabelView::lists`]).

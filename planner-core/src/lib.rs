@@ -42,6 +42,7 @@ pub mod labels;
 pub mod mesh;
 pub mod pipeline;
 pub mod pose;
+mod prefetch;
 pub mod progress;
 pub mod query;
 pub mod region;

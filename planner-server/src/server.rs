@@ -658,6 +658,7 @@ impl<'g> Ctx<'g> {
             return self.error(active, header, Status::BadField, Field::Offset as u32);
         }
         let end = total.min(first + MAX_REPLY_CONFIGS);
+        self.graph.prefetch_configs(&ids[first..end]);
         self.steps.clear();
         for (i, &id) in ids.iter().enumerate().take(end).skip(first) {
             match self.graph.config(id) {

@@ -48,6 +48,7 @@ use crate::graph_file::Graph;
 use crate::gripper::GripperError;
 use crate::mesh::MeshError;
 use crate::pose::{wrap_angle, Pose};
+use crate::prefetch::prefetch_all;
 use crate::Gripper;
 use schemas::ConfigRecord;
 use std::collections::hash_map::{Entry, HashMap};
@@ -587,7 +588,8 @@ impl CaptureIndex {
     /// The same numbers as asking step by step, in about half the time on a long plan:
     /// the configurations of a plan lie far apart in memory, and reading all their
     /// records first, in a loop of independent loads, lets the processor overlap the
-    /// cache misses that a step-by-step loop takes one after another.
+    /// cache misses that a step-by-step loop takes one after another; the prototypes'
+    /// records are asked for in the same way before the first margin is computed.
     pub fn step_margins(&self, path: &[u32], out: &mut Vec<f64>) {
         let members: Vec<Option<Member>> = path
             .iter()
@@ -596,6 +598,7 @@ impl CaptureIndex {
         let protos: Vec<Option<&Proto>> = members
             .iter()
             .map(|m| m.and_then(|m| self.protos.get(m.proto as usize)))
+            .inspect(|p| p.iter().for_each(|p| prefetch_all(*p)))
             .collect();
         let gr = self.gripper.grid[1];
         for i in 1..path.len() {

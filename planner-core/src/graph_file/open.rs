@@ -309,6 +309,18 @@ impl Graph {
         self.configs().get(id as usize)
     }
 
+    /// Asks the processor for the records of `ids` and returns at once: a caller about
+    /// to read the records of a plan, scattered over the file, takes their cache misses
+    /// together instead of one after another. Ids out of range are passed over.
+    pub fn prefetch_configs(&self, ids: &[u32]) {
+        let configs = self.configs();
+        for &id in ids {
+            if let Some(rec) = configs.get(id as usize) {
+                crate::prefetch::prefetch_all(rec);
+            }
+        }
+    }
+
     /// The configurations reachable from `id` in one step, increasing; empty for an id
     /// out of range.
     pub fn successors(&self, id: u32) -> &[u32] {
