@@ -149,7 +149,9 @@ fn dist_of(e: u32) -> u32 {
     e & 0xff
 }
 
-/// One vertex reached by a hub's search: `(v << 8 | dist, parent)`.
+/// One vertex reached by a hub's search: `(v << 8 | dist, parent)`, the parent given
+/// as the index of its own hit in the same search (a vertex's parent is expanded, so
+/// found, before it).
 type Hit = (u32, u32);
 
 /// Builds the labels of the graph with forward adjacency `fwd` and its transpose `rev`.
@@ -189,9 +191,10 @@ pub(crate) fn build(
     // same hub within the parent's list, made global when the lists are laid out.
     let mut out_parents: Vec<Vec<u64>> = vec![Vec::new(); n];
     let mut in_parents: Vec<Vec<u64>> = vec![Vec::new(); n];
-    // Where the current hub's entry of each vertex sits in its list. A parent is expanded
-    // before the vertices it discovers, so its entry is always made (and this set) first.
-    let mut local = vec![0u32; n];
+    // The merge of a batch's hits into the lists runs on every thread, each on its own
+    // range of vertices; more ranges than threads, so that a thread that finishes early
+    // takes another.
+    let merge_chunk = n.div_ceil(4 * scratch.len()).max(1);
     let mut total = 0u64;
     let (mut start, mut batch) = (0usize, 1usize);
     while start < n {
@@ -219,22 +222,16 @@ pub(crate) fn build(
                 Ok((fwd_hits, bwd_hits))
             })
             .collect::<Result<_, LabelsSkipped>>()?;
-        for (i, (fwd_hits, bwd_hits)) in hits.into_iter().enumerate() {
-            let rank = (start + i) as u32;
-            total += (fwd_hits.len() + bwd_hits.len()) as u64;
-            used.store(total, Ordering::Relaxed);
-            for (hits, lists, parents) in [
-                (fwd_hits, &mut in_labels, &mut in_parents),
-                (bwd_hits, &mut out_labels, &mut out_parents),
-            ] {
-                for (packed, parent) in hits {
-                    let v = (packed >> 8) as usize;
-                    local[v] = lists[v].len() as u32;
-                    lists[v].push(pack(rank, packed as u8));
-                    parents[v].push(u64::from(local[parent as usize]) << 32 | u64::from(parent));
-                }
-            }
-        }
+        total += hits
+            .iter()
+            .map(|(f, b)| (f.len() + b.len()) as u64)
+            .sum::<u64>();
+        used.store(total, Ordering::Relaxed);
+        // Forward hits go to in-labels, backward ones to out-labels (see the searches).
+        let fwd: Vec<&[Hit]> = hits.iter().map(|(f, _)| f.as_slice()).collect();
+        let bwd: Vec<&[Hit]> = hits.iter().map(|(_, b)| b.as_slice()).collect();
+        merge(&fwd, start, &mut in_labels, &mut in_parents, merge_chunk);
+        merge(&bwd, start, &mut out_labels, &mut out_parents, merge_chunk);
         if total > max_entries {
             return Err(LabelsSkipped::OverBudget {
                 budget_bytes,
@@ -252,6 +249,65 @@ pub(crate) fn build(
         total as usize,
     );
     Ok(labels)
+}
+
+/// Appends the hits of one direction of a batch of hubs (`hits[i]` those of rank
+/// `first + i`) to the lists, in rank order, and beside each entry its link (the parent's
+/// entry within the parent's list, high half; the parent).
+///
+/// In parallel over ranges of `chunk` vertices, in two passes: the entries first,
+/// noting where each hit's entry landed, then the links, which need where the parent's
+/// landed, and the parent may lie in another range. A vertex's lists are only ever
+/// touched by the thread of its range, in rank order, so the result is the same as a
+/// merge hit by hit.
+fn merge(
+    hits: &[&[Hit]],
+    first: usize,
+    lists: &mut [Vec<u32>],
+    parents: &mut [Vec<u64>],
+    chunk: usize,
+) {
+    use std::sync::atomic::AtomicU32;
+    // Where each hit's entry sits in its vertex's list.
+    let landed: Vec<Vec<AtomicU32>> = hits
+        .iter()
+        .map(|h| h.iter().map(|_| AtomicU32::new(0)).collect())
+        .collect();
+    let vertex = |packed: u32| (packed >> 8) as usize;
+    lists
+        .par_chunks_mut(chunk)
+        .enumerate()
+        .for_each(|(c, lists)| {
+            let range = c * chunk..c * chunk + lists.len();
+            for (i, (hits, landed)) in hits.iter().zip(&landed).enumerate() {
+                let rank = (first + i) as u32;
+                for (&(packed, _), at) in hits.iter().zip(landed) {
+                    let v = vertex(packed);
+                    if range.contains(&v) {
+                        let list = &mut lists[v - range.start];
+                        at.store(list.len() as u32, Ordering::Relaxed);
+                        list.push(pack(rank, packed as u8));
+                    }
+                }
+            }
+        });
+    // The end of the pass above orders every store before the loads below.
+    parents
+        .par_chunks_mut(chunk)
+        .enumerate()
+        .for_each(|(c, parents)| {
+            let range = c * chunk..c * chunk + parents.len();
+            for (hits, landed) in hits.iter().zip(&landed) {
+                for &(packed, parent) in hits.iter() {
+                    let v = vertex(packed);
+                    if range.contains(&v) {
+                        let p = parent as usize;
+                        let (at, parent) = (landed[p].load(Ordering::Relaxed), vertex(hits[p].0));
+                        parents[v - range.start].push(u64::from(at) << 32 | parent as u64);
+                    }
+                }
+            }
+        });
 }
 
 /// One direction's lists as the build holds them: every vertex's entries, and beside
@@ -337,6 +393,7 @@ struct Scratch {
     root_dist: Vec<u8>,
     /// BFS depth of each vertex, `UNSEEN` if not reached.
     depth: Vec<u8>,
+    /// Of each vertex reached, the index of its parent's hit in the running search.
     parent: Vec<u32>,
     queue: Vec<u32>,
 }
@@ -369,7 +426,8 @@ impl Scratch {
         self.queue.clear();
         self.queue.push(root as u32);
         self.depth[root] = 0;
-        self.parent[root] = root as u32;
+        // The root's hit is the first, and its own parent.
+        self.parent[root] = 0;
         let mut head = 0;
         let mut result = Ok(());
         while head < self.queue.len() {
@@ -412,7 +470,8 @@ impl Scratch {
                 let vi = v as usize;
                 if self.depth[vi] == UNSEEN {
                     self.depth[vi] = (d + 1) as u8;
-                    self.parent[vi] = u as u32;
+                    // `u`'s own hit is the last one.
+                    self.parent[vi] = (hits.len() - 1) as u32;
                     self.queue.push(v);
                     prefetch(others, vi);
                 }
@@ -1072,12 +1131,16 @@ mod tests {
         let edges = random_edges(11, 300, 0.02);
         let g = TestGraph::new(300, &edges);
         let a = g.build(u64::MAX).expect("labels");
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .expect("pool");
-        let b = pool.install(|| g.build(u64::MAX)).expect("labels");
-        assert_eq!(a, b);
+        // One thread takes its four ranges one after another; three take twelve, at
+        // other ends.
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool");
+            let b = pool.install(|| g.build(u64::MAX)).expect("labels");
+            assert_eq!(a, b, "{threads} threads");
+        }
     }
 
     #[test]
