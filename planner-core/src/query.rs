@@ -280,7 +280,10 @@ impl<'g> Planner<'g> {
         max_steps: Option<u32>,
     ) -> Result<(Start, Vec<u32>), QueryError> {
         if let ([s], [g]) = (starts, goals) {
-            let plan = self.searcher.plan(s.id, *g, max_steps)?;
+            let captures = self.captures;
+            let plan = self
+                .searcher
+                .plan_with(s.id, *g, max_steps, |p| captures.prefetch(p))?;
             return Ok((*s, plan.path));
         }
         let mut best: Option<(Start, Vec<u32>)> = None;

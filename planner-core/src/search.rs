@@ -249,6 +249,20 @@ impl<'g> Searcher<'g> {
     /// With distance labels the limit costs nothing and [`PlanError::StepLimit`] says how
     /// many steps the shortest plan needs.
     pub fn plan(&mut self, from: u32, to: u32, max_steps: Option<u32>) -> Result<Plan, PlanError> {
+        self.plan_with(from, to, max_steps, |_| {})
+    }
+
+    /// [`Searcher::plan`], showing `found` a plan read off the labels before it is
+    /// checked against the edges, so that a caller can ask for what it will read about
+    /// the plan's configurations while the check waits on memory. What `found` sees may
+    /// still be refused (a damaged file); nothing is shown for a plan found by search.
+    pub fn plan_with(
+        &mut self,
+        from: u32,
+        to: u32,
+        max_steps: Option<u32>,
+        found: impl FnOnce(&[u32]),
+    ) -> Result<Plan, PlanError> {
         let labels = self.graph.labels().filter(|_| self.use_labels);
         // Where the label lists start is asked for first: the index's loads below do not
         // depend on it, so the cache misses of both overlap.
@@ -275,7 +289,10 @@ impl<'g> Searcher<'g> {
             // A plan read off the labels is checked edge by edge, so it needs no word
             // from the rest of the index.
             let mut path = Vec::with_capacity(m.steps() as usize + 1);
-            if labels.path(from, to, m, &mut path) && self.is_path(&path, from, to) {
+            if labels.path(from, to, m, &mut path) && {
+                found(&path);
+                self.is_path(&path, from, to)
+            } {
                 return Ok(Plan { path });
             }
         }
@@ -617,6 +634,13 @@ mod tests {
                             "{:?}",
                             p.path
                         );
+                        // A plan read off the labels is shown before it is checked;
+                        // one found by search, never.
+                        let mut shown = None;
+                        let again = s.plan_with(from, to, None, |p| shown = Some(p.to_vec()));
+                        assert_eq!(again.as_ref(), Ok(p));
+                        let by_labels = s.uses_labels() && from != to;
+                        assert_eq!(shown.as_ref(), by_labels.then_some(&p.path));
                         let steps = p.steps() as u32;
                         assert_eq!(
                             s.plan(from, to, Some(steps)).map(|p| p.steps()),

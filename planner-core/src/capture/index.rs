@@ -48,7 +48,7 @@ use crate::graph_file::Graph;
 use crate::gripper::GripperError;
 use crate::mesh::MeshError;
 use crate::pose::{wrap_angle, Pose};
-use crate::prefetch::prefetch_all;
+use crate::prefetch::{prefetch, prefetch_all};
 use crate::Gripper;
 use schemas::ConfigRecord;
 use std::collections::hash_map::{Entry, HashMap};
@@ -581,6 +581,14 @@ impl CaptureIndex {
         })
     }
 
+    /// Asks the processor for what [`CaptureIndex::step_margins`] of `path` will read
+    /// first (each configuration's record of this index), and returns at once.
+    pub fn prefetch(&self, path: &[u32]) {
+        for &id in path {
+            prefetch(&self.members, id as usize);
+        }
+    }
+
     /// The margin of every step of `path` ([`CaptureIndex::margin_of_step`] of each pair
     /// in turn), appended to `out`; `-∞` for a step that has none (an unknown id, another
     /// base face).
@@ -588,8 +596,9 @@ impl CaptureIndex {
     /// The same numbers as asking step by step, in about half the time on a long plan:
     /// the configurations of a plan lie far apart in memory, and reading all their
     /// records first, in a loop of independent loads, lets the processor overlap the
-    /// cache misses that a step-by-step loop takes one after another; the prototypes'
-    /// records are asked for in the same way before the first margin is computed.
+    /// cache misses that a step-by-step loop takes one after another; the parts of the
+    /// prototypes' records a margin reads are asked for in the same way before the first
+    /// margin is computed.
     pub fn step_margins(&self, path: &[u32], out: &mut Vec<f64>) {
         let members: Vec<Option<Member>> = path
             .iter()
@@ -598,7 +607,12 @@ impl CaptureIndex {
         let protos: Vec<Option<&Proto>> = members
             .iter()
             .map(|m| m.and_then(|m| self.protos.get(m.proto as usize)))
-            .inspect(|p| p.iter().for_each(|p| prefetch_all(*p)))
+            .inspect(|p| {
+                if let Some(p) = p {
+                    prefetch_all(&p.geometry);
+                    prefetch_all(&p.rel);
+                }
+            })
             .collect();
         let gr = self.gripper.grid[1];
         for i in 1..path.len() {
