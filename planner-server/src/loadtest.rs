@@ -190,8 +190,9 @@ pub struct LoadtestReport {
     pub echo_p999_us: f64,
     /// Echo round trip, largest.
     pub echo_max_us: f64,
-    /// The library's own time for a query (in this process, no IPC), median over the calls
-    /// that drew the pool (in reachable mode, rejected draws included).
+    /// The library's own time for a query (in this process, no IPC), median over the
+    /// pool's pairs, each asked once, cold (not over the draws a reachable pool leaves
+    /// out: the index refutes those in a fraction of the time).
     pub library_p50_us: f64,
     /// The library's own time, 99th percentile.
     pub library_p99_us: f64,
@@ -256,8 +257,9 @@ struct ThreadResult {
 
 const MAX_REPORTED_FAILURES: usize = 10;
 
-/// Draws the pool of pairs and asks the library for each; also returns how long each of
-/// the library calls behind the pool took (ns), the in-process cost of a query.
+/// Draws the pool of pairs and asks the library for each; also returns how long the
+/// library took (ns) for each pair of the pool, the in-process cost of a query (not for
+/// the pairs tried and left out of a reachable pool, which are answered faster).
 fn build_pool(graph: &Graph, cfg: &LoadtestConfig) -> Result<(Vec<Case>, Vec<u64>), LoadtestError> {
     let n = graph.num_configs();
     if n == 0 {
@@ -270,11 +272,11 @@ fn build_pool(graph: &Graph, cfg: &LoadtestConfig) -> Result<(Vec<Case>, Vec<u64
         by_face.entry(rec.base_face).or_default().push(id as u32);
     }
     let mut lib_ns: Vec<u64> = Vec::with_capacity(cfg.pool);
-    let mut ask = |start: u32, goal: u32| -> Case {
+    let mut ask = |start: u32, goal: u32| -> (Case, u64) {
         let t = Instant::now();
         let answer = searcher.plan(start, goal, None);
-        lib_ns.push(t.elapsed().as_nanos() as u64);
-        match answer {
+        let ns = t.elapsed().as_nanos() as u64;
+        let case = match answer {
             Ok(plan) => Case {
                 start,
                 goal,
@@ -287,7 +289,8 @@ fn build_pool(graph: &Graph, cfg: &LoadtestConfig) -> Result<(Vec<Case>, Vec<u64
                 status: server::plan_error_status(&e, u32::MAX).0,
                 path: Vec::new(),
             },
-        }
+        };
+        (case, ns)
     };
     let mut pool = Vec::with_capacity(cfg.pool);
     match cfg.pairs {
@@ -295,7 +298,9 @@ fn build_pool(graph: &Graph, cfg: &LoadtestConfig) -> Result<(Vec<Case>, Vec<u64
             for _ in 0..cfg.pool {
                 let start = rng.gen_range(0..n) as u32;
                 let goal = rng.gen_range(0..n) as u32;
-                pool.push(ask(start, goal));
+                let (case, ns) = ask(start, goal);
+                pool.push(case);
+                lib_ns.push(ns);
             }
         }
         PairMode::Reachable => {
@@ -315,9 +320,10 @@ fn build_pool(graph: &Graph, cfg: &LoadtestConfig) -> Result<(Vec<Case>, Vec<u64
                 if goal == start {
                     continue;
                 }
-                let case = ask(start, goal);
+                let (case, ns) = ask(start, goal);
                 if case.status == Status::Ok {
                     pool.push(case);
+                    lib_ns.push(ns);
                 }
             }
             if pool.is_empty() {
