@@ -349,6 +349,9 @@ fn flatten(directions: [Direction; 2], total: usize) -> Labels {
             }
         }
     }
+    // The last lists' pages, which a long-lived process (a demo that goes on to serve)
+    // would otherwise keep.
+    crate::budget::return_freed_memory();
     labels
 }
 
