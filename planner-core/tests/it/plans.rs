@@ -100,13 +100,40 @@ fn distance_labels_agree_with_bfs_on_the_default_graph() {
     let (_dir, graph, summary) = written(&common::default_graph().built);
     assert_eq!(summary.labels_skipped, None, "the default graph has labels");
     assert!(graph.has_labels() && graph.num_label_entries() as u64 == summary.label_entries);
+    let (reachable, longest) = labels_against_bfs(&graph, 30);
+    assert!(
+        reachable > 10_000 && longest >= 9,
+        "{reachable} reachable, longest {longest}"
+    );
+}
+
+/// [`distance_labels_agree_with_bfs_on_the_default_graph`] on the graph file named by
+/// `PLANNER_CHECK_GRAPH`, written with labels (say, for a larger grid: `cargo test
+/// --profile ci -p planner-core --test it -- --ignored labels_agree_with_bfs_on_a_given`).
+/// Fails without it, so that it cannot pass by checking nothing.
+#[test]
+#[ignore = "needs PLANNER_CHECK_GRAPH, a graph file with labels"]
+fn labels_agree_with_bfs_on_a_given_graph() {
+    let path = std::env::var_os("PLANNER_CHECK_GRAPH").expect("PLANNER_CHECK_GRAPH");
+    let graph = Graph::open(std::path::Path::new(&path)).expect("open");
+    assert!(graph.has_labels(), "{path:?} has no labels");
+    let (reachable, longest) = labels_against_bfs(&graph, 10);
+    eprintln!("{path:?}: {reachable} reachable pairs checked, the longest {longest} steps");
+    assert!(reachable > 0, "no reachable pair among the sampled sources");
+}
+
+/// Every target of `sources` sampled sources: the labels' plan is a path as long as the
+/// BFS distance (or there is none, and BFS reaches nothing either), and every 97th
+/// agrees in length with the bidirectional search. Returns the reachable pairs checked
+/// and the longest plan.
+fn labels_against_bfs(graph: &Graph, sources: usize) -> (usize, usize) {
     let n = graph.num_configs();
-    let mut labels = Searcher::new(&graph);
-    let mut search = Searcher::new(&graph);
+    let mut labels = Searcher::new(graph);
+    let mut search = Searcher::new(graph);
     search.set_use_labels(false);
     let mut rng = rand::rngs::StdRng::seed_from_u64(17);
     let (mut reachable, mut longest) = (0usize, 0usize);
-    for _ in 0..30 {
+    for _ in 0..sources {
         let s = rng.gen_range(0..n as u32);
         // BFS distances from s.
         let mut dist = vec![u32::MAX; n];
@@ -141,8 +168,5 @@ fn distance_labels_agree_with_bfs_on_the_default_graph() {
             }
         }
     }
-    assert!(
-        reachable > 10_000 && longest >= 9,
-        "{reachable} reachable, longest {longest}"
-    );
+    (reachable, longest)
 }
