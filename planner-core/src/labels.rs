@@ -298,12 +298,13 @@ fn merge(
         .for_each(|(c, parents)| {
             let range = c * chunk..c * chunk + parents.len();
             for (hits, landed) in hits.iter().zip(&landed) {
-                for &(packed, parent) in hits.iter() {
+                for &(packed, parent_hit) in hits.iter() {
                     let v = vertex(packed);
                     if range.contains(&v) {
-                        let p = parent as usize;
-                        let (at, parent) = (landed[p].load(Ordering::Relaxed), vertex(hits[p].0));
-                        parents[v - range.start].push(u64::from(at) << 32 | parent as u64);
+                        let p = parent_hit as usize;
+                        let at = landed[p].load(Ordering::Relaxed);
+                        let parent = vertex(hits[p].0) as u64;
+                        parents[v - range.start].push(u64::from(at) << 32 | parent);
                     }
                 }
             }

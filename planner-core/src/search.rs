@@ -27,7 +27,6 @@
 //! [`plan_bfs_reference`] is the plain one-directional BFS the tests compare against.
 
 use crate::graph_file::Graph;
-use crate::prefetch::prefetch;
 use std::collections::VecDeque;
 
 /// Why no plan exists between two configurations.
@@ -313,21 +312,10 @@ impl<'g> Searcher<'g> {
 
     /// Every step of `path` is an edge, from `from` to `to`.
     fn is_path(&self, path: &[u32], from: u32, to: u32) -> bool {
-        // Where each step's successor list lies, then the list's first and last lines, are
-        // asked for before the first search: one wave of cache misses for the whole plan,
-        // where each search would wait on its own two.
-        let (off, tgt) = (self.graph.fwd_offsets(), self.graph.fwd_targets());
-        let steps = &path[..path.len().saturating_sub(1)];
-        for &v in steps {
-            prefetch(off, v as usize);
-        }
-        for &v in steps {
-            let i = v as usize;
-            if let (Some(&a), Some(&b)) = (off.get(i), off.get(i + 1)) {
-                prefetch(tgt, a as usize);
-                prefetch(tgt, (b as usize).saturating_sub(1));
-            }
-        }
+        // Every step's list asked for before the first lookup: one wave of cache misses
+        // for the whole plan, where each lookup would wait on its own two.
+        self.graph
+            .prefetch_successors(&path[..path.len().saturating_sub(1)]);
         // No early exit: the lookups are independent, and without a branch on each one
         // the processor overlaps their cache misses.
         let steps = path.windows(2).fold(true, |ok, w| {

@@ -321,6 +321,25 @@ impl Graph {
         }
     }
 
+    /// Asks the processor for the successor lists of `ids` (where each lies, then its
+    /// first and last lines) and returns at once: a caller about to look up a step of a
+    /// plan in each takes one wave of cache misses instead of two a lookup. Ids out of
+    /// range are passed over.
+    pub fn prefetch_successors(&self, ids: &[u32]) {
+        use crate::prefetch::prefetch;
+        let (off, tgt) = (self.fwd_offsets(), self.fwd_targets());
+        for &id in ids {
+            prefetch(off, id as usize);
+        }
+        for &id in ids {
+            let i = id as usize;
+            if let (Some(&a), Some(&b)) = (off.get(i), off.get(i + 1)) {
+                prefetch(tgt, a as usize);
+                prefetch(tgt, (b as usize).saturating_sub(1));
+            }
+        }
+    }
+
     /// The configurations reachable from `id` in one step, increasing; empty for an id
     /// out of range.
     pub fn successors(&self, id: u32) -> &[u32] {
