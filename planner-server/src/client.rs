@@ -313,6 +313,18 @@ impl PlannerClient {
         })
     }
 
+    /// Whether this client wakes a sleeping server by its doorbell (one futex wake; see
+    /// [`crate::doorbell`]), rather than by the event service.
+    pub fn wakes_by_doorbell(&self) -> bool {
+        self.wake.has_doorbell()
+    }
+
+    /// From now on wakes the server by the event, as a client in another language does.
+    #[cfg(test)]
+    pub(crate) fn wake_by_event(&mut self) {
+        self.wake.forget_doorbell();
+    }
+
     /// The service this client talks to.
     pub fn service(&self) -> &str {
         &self.service

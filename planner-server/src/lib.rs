@@ -13,8 +13,10 @@
 //!   (service limits, port types, the polling backoff).
 //! * [`wake`]: how an idle server (or a client waiting long) blocks, and how the other side
 //!   wakes it without a system call on the loaded path.
+//! * [`doorbell`]: the futex word in a shared page a sleeping server waits on.
 
 pub mod client;
+pub mod doorbell;
 pub mod echo;
 pub mod loadtest;
 pub mod served;

@@ -177,7 +177,7 @@ impl Observer {
     /// Waits until the server says it sleeps (blocks for requests).
     pub fn wait_until_asleep(&mut self) {
         let start = Instant::now();
-        while self.wake.server_state() != Some(wake::SERVER_SLEEPING) {
+        while !self.wake.server_asleep() {
             assert!(
                 start.elapsed() < Duration::from_secs(30),
                 "the idle server never said it sleeps"

@@ -2,12 +2,14 @@
 //! call on the loaded path.
 //!
 //! Request/response ports cannot be waited on: iceoryx2 only blocks on event listeners. So
-//! each planner service `S` comes with three small services, all created by the server
-//! (which fixes their limits) and opened by every client:
+//! each planner service `S` comes with a doorbell ([`crate::doorbell`]: a futex word and a
+//! count of sleeping servers in a shared page), which the server blocks on and the
+//! planner's own clients ring, and three small iceoryx2 services, all created by the
+//! server (which fixes their limits) and opened by every client:
 //!
 //! | service          | pattern                  | ports                                                   | limits |
 //! |------------------|--------------------------|---------------------------------------------------------|--------|
-//! | `S/wake/server`  | event                    | the server's [`Listener`]; a [`Notifier`] per client    | 2 listeners, 64 notifiers |
+//! | `S/wake/server`  | event                    | the server's relay's [`Listener`]; a [`Notifier`] per client | 2 listeners, 64 notifiers |
 //! | `S/wake/client`  | event                    | a [`Listener`] per client; the server's [`Notifier`]    | 64 listeners, 2 notifiers |
 //! | `S/wake/state`   | publish-subscribe, `u64` | the server's [`Publisher`] of [`SERVER_AWAKE`] / [`SERVER_SLEEPING`]; a [`Subscriber`] per client | 2 publishers, 64 subscribers, history 1, buffer 2, safe overflow |
 //!
@@ -27,41 +29,58 @@
 //! been idle for [`crate::transport::BackoffPolicy::SERVER`]`.yield_until` it blocks
 //! ([`ServerIdle`], [`ServerWake::sleep`]):
 //!
-//! 1. it publishes [`SERVER_SLEEPING`] (unless that is already its last word),
-//! 2. issues a sequentially consistent fence,
-//! 3. looks at its request queue once more (`has_requests`), and only if it is empty
-//! 4. blocks on its listener, at most [`IDLE_WAIT`] (so that shutdown, reload and dead-node
-//!    cleanup still run), then issues another fence before it looks at the queue.
+//! 1. it reads the doorbell's ring count and counts itself among its sleepers,
+//! 2. publishes [`SERVER_SLEEPING`] (unless that is already its last word),
+//! 3. issues a sequentially consistent fence,
+//! 4. looks at its request queue once more (`has_requests`), and only if it is empty
+//! 5. waits on the doorbell (`FUTEX_WAIT` for a ring count other than the one it read), at
+//!    most [`IDLE_WAIT`] (so that shutdown, reload and dead-node cleanup still run), then
+//!    leaves the sleepers and issues another fence before it looks at the queue.
 //!
 //! It publishes [`SERVER_AWAKE`] once the replies of the batch that woke it are out (in
 //! [`ServerWake::hand_over`], or when it next runs out of work), so that the reply to the
 //! request that woke it does not wait for the publishing.
 //!
 //! A client ([`ClientWake`]) sends its request, issues a sequentially consistent fence, then
-//! takes whatever states have arrived, and notifies `S/wake/server` if the latest says
-//! [`SERVER_SLEEPING`], or if none has arrived yet (a subscriber gets the history once the
-//! server next looks for new subscribers: on its next publish, or within [`IDLE_WAIT`]).
-//! (It also looks just before sending, and if the server sleeps, notifies it at once, so
-//! that the server's wake-up overlaps the writing of the request; a server woken by a
-//! notification polls for [`NOTIFIED_GRACE`] before it may block again. That is an
+//! reads the doorbell's count of sleepers and rings it if that is not zero (one
+//! `FUTEX_WAKE`). (It also looks just before sending, and if the server sleeps, rings at
+//! once, so that the server's wake-up overlaps the writing of the request; a server woken
+//! by a ring polls for [`NOTIFIED_GRACE`] before it may block again. That is an
 //! optimisation: the argument below rests on the look after sending alone.)
 //!
-//! **No wake-up is lost.** Both sides store first (the server its state, into every
-//! subscriber's queue; the client its request), fence, then load what the other stored.
-//! With sequentially consistent fences between the store and the load on each side, at
-//! least one side sees the other's store (the store-buffering case of the memory model:
-//! the fences are totally ordered, and the side whose fence comes second sees everything
-//! stored before the first). So either the client sees `SLEEPING` and notifies, or the
-//! server's last look finds the request and it does not block. A notification sent before
-//! the server actually blocks is not lost either: it stays pending in the listener (a
-//! datagram in its socket, or iceoryx2's "notified" mark), so the wait returns at once; and
-//! the fence after the wait orders the client's request (stored before the client's fence
-//! and its notification) before the server's next look. The remaining outcomes only cost a
-//! spurious wake-up: a client that sees `SLEEPING` after the server woke notifies
-//! needlessly, and the server's next wait returns at once, finds nothing, and waits again.
+//! Clients in other languages, and a Rust client that cannot open the doorbell, use the
+//! iceoryx2 services instead: they read the published state and notify `S/wake/server`
+//! if the latest says [`SERVER_SLEEPING`], or if none has arrived yet (a subscriber gets
+//! the history once the server next looks for new subscribers: on its next publish, or
+//! within [`IDLE_WAIT`]). A relay thread in the server blocks on that event's listener and
+//! rings the doorbell for every notification, so the server itself blocks on one thing.
+//! That path costs a second thread wake-up, and the published state lags the count a
+//! little (AWAKE comes after the hand-over), which only costs needless notifications.
 //!
-//! While the server is busy its last word is [`SERVER_AWAKE`], and a client's whole cost is
-//! the fence and a look at an empty subscriber queue: no system call, no shared cache line
+//! Why a doorbell, when iceoryx2 has events: after 50 ms asleep everything is cold, and on
+//! this kind of VM the event's datagram (a socket send, a receive and a drain inside
+//! iceoryx2) took twice what a futex does; a paced round trip of the echo halved
+//! (docs/performance.md).
+//!
+//! **No wake-up is lost.** Both sides store first (the server its place among the
+//! sleepers, and its state; the client its request), fence, then load what the other
+//! stored. With sequentially consistent fences between the store and the load on each
+//! side, at least one side sees the other's store (the store-buffering case of the memory
+//! model: the fences are totally ordered, and the side whose fence comes second sees
+//! everything stored before the first). So either the client sees a sleeper and rings, or
+//! the server's last look finds the request and it does not block. A ring before the
+//! server actually blocks is not lost either: it changed the count the server read before
+//! counting itself a sleeper, so the futex wait returns at once; and the fence after the
+//! wait orders the client's request (stored before the client's fence and its ring)
+//! before the server's next look. Through the relay the same holds: the client's request
+//! comes before its notification, the notification before the relay's ring; a ring that
+//! came before the server read the count is seen by that (sequentially consistent) read,
+//! and then so is the request, by the look after it. The remaining outcomes only cost a
+//! spurious wake-up: a client that sees a sleeper after the server woke rings needlessly,
+//! and the server's next wait returns at once, finds nothing, and waits again.
+//!
+//! While the server is busy nobody is counted asleep, and a client's whole cost is the
+//! fence and one load of the doorbell's shared line: no system call, no shared cache line
 //! written.
 //!
 //! # Waking a client
@@ -95,7 +114,8 @@
 //!    `planner-ipc/WakeHeader/v1`; 24 bytes: `u32 flags`, `u32 reserved`, `u64 listener_hi`,
 //!    `u64 listener_lo`), response payload `[PlanStep]` and response header `ReplyHeader`;
 //!    create a client port.
-//! 2. Open the event service `S/wake/server` and create a notifier.
+//! 2. Open the event service `S/wake/server` and create a notifier. (The doorbell is the
+//!    Rust client's faster way in; the server relays the event to it.)
 //! 3. Open the publish-subscribe service `S/wake/state` (payload `u64`) and create a
 //!    subscriber. Its state is "unknown", to be treated as sleeping.
 //! 4. Only to be woken with replies: open the event service `S/wake/client`, create a
@@ -121,7 +141,9 @@
 //!    on its listener.
 
 use std::cell::{Cell, RefCell};
-use std::sync::atomic::{fence, Ordering};
+use std::sync::atomic::{fence, AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use iceoryx2::node::Node;
@@ -135,6 +157,7 @@ use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use thiserror::Error;
 
+use crate::doorbell::{Doorbell, Rung};
 use crate::transport::{Backoff, BackoffPolicy, ServerPort, MAX_CLIENTS, MAX_NODES, MAX_SERVERS};
 
 /// State value: the server polls and will see a request without being notified.
@@ -154,6 +177,10 @@ pub const IDLE_WAIT: Duration = Duration::from_millis(100);
 /// than a server's wake-up plus a query (tens of microseconds), so that blocking is left
 /// for replies that are late anyway and does not add a second wake-up to every reply.
 pub const CLIENT_BLOCK_AFTER: Duration = Duration::from_millis(1);
+
+/// The longest the relay thread blocks before it looks at its stop flag (which comes
+/// with a notification, so this only bounds a stop whose notification failed).
+const RELAY_WAIT: Duration = Duration::from_secs(1);
 
 /// How long a server woken by a notification polls before it may block again: a client
 /// wakes a sleeping server just before it sends (so that the wake-up overlaps the
@@ -297,11 +324,14 @@ fn state_service(
         .map_err(|e| err(service)(format!("cannot open or create: {e:?}")))
 }
 
-/// The server's side: the state it publishes, its listener, and the notifier for clients.
+/// The server's side: the doorbell it blocks on, the relay from the event, the state it
+/// publishes, and the notifier for clients.
 pub struct ServerWake {
+    doorbell: Arc<Doorbell>,
+    // Stops (and joins) the relay, whose node outlives it, before the services go.
+    _relay: Relay,
     // Ports before their services.
     state: Publisher<ipc::Service, u64, ()>,
-    listener: Listener<ipc::Service>,
     clients: Notifier<ipc::Service>,
     _state_service: PubSubFactory<ipc::Service, u64, ()>,
     _server_event: EventFactory<ipc::Service>,
@@ -351,17 +381,18 @@ impl ServerWake {
             .publisher_builder()
             .create()
             .map_err(|x| err(&names.state)(format!("cannot create the publisher: {x:?}")))?;
-        let listener = server_event
-            .listener_builder()
-            .create()
-            .map_err(|x| err(&names.server)(format!("cannot create the listener: {x:?}")))?;
+        let doorbell = Doorbell::create(service)
+            .map(Arc::new)
+            .map_err(|x| err(&names.server)(x.to_string()))?;
+        let relay = Relay::spawn(&server_event, &names.server, doorbell.clone())?;
         let clients = client_event
             .notifier_builder()
             .create()
             .map_err(|x| err(&names.client)(format!("cannot create the notifier: {x:?}")))?;
         let wake = ServerWake {
+            doorbell,
+            _relay: relay,
             state,
-            listener,
             clients,
             _state_service: state_service,
             _server_event: server_event,
@@ -405,6 +436,8 @@ impl ServerWake {
         timeout: Duration,
         work_waiting: impl FnOnce() -> bool,
     ) -> Slept {
+        // Counted among the sleepers first: clients of the doorbell ring from now on.
+        let seq = self.doorbell.going_to_sleep();
         if self.published.get() != SERVER_SLEEPING {
             self.publish(SERVER_SLEEPING);
         } else {
@@ -412,31 +445,29 @@ impl ServerWake {
             let _ = self.state.update_connections();
         }
         if self.published.get() != SERVER_SLEEPING {
-            // Could not say it: blocking now could leave a request waiting for the timeout.
+            // Could not say it: blocking now could leave a request of a client in another
+            // language waiting for the timeout.
+            self.doorbell.woke();
             std::thread::sleep(timeout.min(Duration::from_millis(1)));
             return Slept::Interrupted;
         }
-        // Orders the publishing above before the loads below; pairs with the fence a
-        // client issues between sending and reading the state.
+        // Orders the count and the publishing above before the loads below; pairs with
+        // the fence a client issues between sending and reading the count (or the state).
         fence(Ordering::SeqCst);
         // An error from the port means a connection failed: let the loop receive and log.
         let requests = port.has_requests().unwrap_or(true);
         if requests || work_waiting() {
+            self.doorbell.woke();
             return Slept::WorkWaiting;
         }
-        let slept = match self.listener.timed_wait(|_| {}, timeout) {
-            Ok(0) => Slept::TimedOut,
-            Ok(_) => Slept::Notified,
-            Err(ListenerWaitError::InterruptSignal) => Slept::Interrupted,
-            Err(e) => {
-                self.warn_at_most_every_second("waiting for a request failed", &e);
-                // Not a busy loop if the listener keeps failing.
-                std::thread::sleep(timeout.min(Duration::from_millis(1)));
-                Slept::Interrupted
-            }
+        let slept = match self.doorbell.wait(seq, timeout) {
+            Rung::Rang => Slept::Notified,
+            Rung::TimedOut => Slept::TimedOut,
+            Rung::Interrupted => Slept::Interrupted,
         };
-        // Orders the client's request (stored before its notification, which this wait
-        // consumed) before the loop's next look at the queue.
+        self.doorbell.woke();
+        // Orders the client's request (stored before its ring, which ended this wait)
+        // before the loop's next look at the queue.
         fence(Ordering::SeqCst);
         slept
     }
@@ -461,18 +492,20 @@ impl ServerWake {
     }
 
     /// Call once a batch of requests is answered: if a reply went to a client that asked
-    /// to be woken, says [`SERVER_AWAKE`] (such a client found this server asleep and may
-    /// send again at once), yields the processor once (the client most likely shares it:
-    /// it reads its reply now), then notifies those clients' listeners. Costs one load
-    /// when no client asked (a busy server's case).
+    /// to be woken, yields the processor once (the client most likely shares it: it reads
+    /// its reply now), says [`SERVER_AWAKE`] (such a client found this server asleep), then
+    /// notifies those clients' listeners. Costs one load when no client asked (a busy
+    /// server's case).
     pub fn hand_over(&self) {
         if self.to_wake.borrow().is_empty() {
             return;
         }
-        // Before the yield: a client that sends again during it must not find SLEEPING,
-        // or it would ask to be woken again, and so on while it keeps the server busy.
-        self.awake();
+        // The yield comes first so that the reply is read before the publishing, which
+        // after a long sleep costs as much as the reply itself. A client that sends again
+        // during the yield still finds SLEEPING and asks to be woken once more; the
+        // AWAKE published next ends that after one round.
         std::thread::yield_now();
+        self.awake();
         let mut to_wake = self.to_wake.borrow_mut();
         self.clients.for_each_listener(|monofier, details| {
             if to_wake.contains(&details.listener_id.value()) {
@@ -571,9 +604,111 @@ pub fn wake_server(service: &str) -> Result<(), WakeError> {
     Ok(())
 }
 
+/// The thread that rings a server's doorbell for every notification of `S/wake/server`:
+/// clients in other languages (and [`wake_server`]) wake the server through the event.
+struct Relay {
+    stop: Arc<AtomicBool>,
+    // Notifies the relay's listener, so that a stop is seen at once.
+    notifier: Notifier<ipc::Service>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Relay {
+    /// Starts the relay (its own node and listener on `event`, named `name`) and returns
+    /// once it listens.
+    fn spawn(
+        event: &EventFactory<ipc::Service>,
+        name: &str,
+        doorbell: Arc<Doorbell>,
+    ) -> Result<Relay, WakeError> {
+        let e = err(name);
+        let notifier = event
+            .notifier_builder()
+            .create()
+            .map_err(|x| e(format!("cannot create the relay's notifier: {x:?}")))?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let (ready_tx, ready_rx) = mpsc::channel::<Result<(), String>>();
+        let thread = {
+            let stop = stop.clone();
+            let name = name.to_string();
+            std::thread::Builder::new()
+                .name("wake-relay".into())
+                .spawn(move || relay(&name, &doorbell, &stop, ready_tx))
+                .map_err(|x| e(format!("cannot start the relay thread: {x}")))?
+        };
+        let started = ready_rx
+            .recv()
+            .unwrap_or_else(|_| Err("the relay thread died while starting".into()));
+        let relay = Relay {
+            stop,
+            notifier,
+            thread: Some(thread),
+        };
+        started.map_err(&e)?;
+        Ok(relay)
+    }
+}
+
+impl Drop for Relay {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        // If this fails, the relay still sees the flag within RELAY_WAIT.
+        let _ = self.notifier.notify();
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+fn relay(
+    name: &str,
+    doorbell: &Doorbell,
+    stop: &AtomicBool,
+    ready: mpsc::Sender<Result<(), String>>,
+) {
+    let setup = || -> Result<_, String> {
+        let node = crate::transport::create_node("planner-wake-relay")?;
+        let event = open_event_service(&node, name).map_err(|x| x.reason)?;
+        let listener = event
+            .listener_builder()
+            .create()
+            .map_err(|x| format!("cannot create the relay's listener: {x:?}"))?;
+        Ok((listener, event, node))
+    };
+    // Listener before its service before the node.
+    let (listener, _event, _node) = match setup() {
+        Ok(v) => v,
+        Err(reason) => {
+            let _ = ready.send(Err(reason));
+            return;
+        }
+    };
+    let _ = ready.send(Ok(()));
+    let mut last_failure: Option<Instant> = None;
+    while !stop.load(Ordering::SeqCst) {
+        match listener.timed_wait(|_| {}, RELAY_WAIT) {
+            Ok(0) | Err(ListenerWaitError::InterruptSignal) => {}
+            // The notifier stored its request (or flag) before notifying: the ring comes
+            // after it, as the doorbell's waiter needs.
+            Ok(_) => doorbell.ring(),
+            Err(e) => {
+                if last_failure.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
+                    tracing::warn!(error = ?e, "the wake-up relay could not wait");
+                    last_failure = Some(Instant::now());
+                }
+                // The server still wakes every idle wait; not a busy loop meanwhile.
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
+    }
+}
+
 /// A client's side: the server's state, a notifier to wake the server, and a listener the
 /// server notifies when asked to.
 pub struct ClientWake {
+    /// The server's doorbell; `None` if it has none this client can open (the event and
+    /// the state then do its work).
+    doorbell: Option<Doorbell>,
     // Ports before their services.
     state: Subscriber<ipc::Service, u64, ()>,
     server: Notifier<ipc::Service>,
@@ -621,7 +756,11 @@ impl ClientWake {
             .create()
             .map_err(|x| err(&names.client)(format!("cannot create the listener: {x:?}")))?;
         let listener_id = listener.id().value();
+        let doorbell = Doorbell::open(service)
+            .inspect_err(|e| tracing::debug!(error = %e, "no doorbell: waking the server by event"))
+            .ok();
         Ok(ClientWake {
+            doorbell,
             state,
             server,
             listener,
@@ -671,19 +810,18 @@ impl ClientWake {
     /// that its wake-up (tens of microseconds) overlaps the sending; returns whether it
     /// did. An optimisation only: [`ClientWake::sent`] is what no wake-up can get past.
     pub fn sending(&mut self) -> bool {
-        if !self.server_sleeping() {
-            return false;
-        }
-        let _ = self.server.notify();
-        true
+        self.wake_if_sleeping()
     }
 
-    /// Call right after sending a request: notifies the server if it sleeps. Returns
-    /// whether it did.
-    pub fn sent(&mut self) -> bool {
-        // Orders the request's store before the state's load; pairs with the server's
-        // fence between publishing SLEEPING and its last look at the queue.
-        fence(Ordering::SeqCst);
+    /// Rings the doorbell (or notifies the event) if the server sleeps or may.
+    fn wake_if_sleeping(&mut self) -> bool {
+        if let Some(bell) = &self.doorbell {
+            if bell.sleepers() == 0 {
+                return false;
+            }
+            bell.ring();
+            return true;
+        }
         if !self.server_sleeping() {
             return false;
         }
@@ -691,6 +829,37 @@ impl ClientWake {
         // out, with the reason the caller reports.
         let _ = self.server.notify();
         true
+    }
+
+    /// Whether this client wakes the server by its doorbell (else by the event).
+    pub fn has_doorbell(&self) -> bool {
+        self.doorbell.is_some()
+    }
+
+    /// From now on wakes the server by the event and reads the published state, as a
+    /// client in another language does (tests of the relay).
+    #[cfg(test)]
+    pub(crate) fn forget_doorbell(&mut self) {
+        self.doorbell = None;
+    }
+
+    /// Whether a server blocks (or is about to) for requests: the doorbell's count, or
+    /// without a doorbell the latest state. (The published state lags: a server says
+    /// AWAKE only once it has handed its replies over.)
+    pub fn server_asleep(&mut self) -> bool {
+        match &self.doorbell {
+            Some(bell) => bell.sleepers() > 0,
+            None => self.server_state() == Some(SERVER_SLEEPING),
+        }
+    }
+
+    /// Call right after sending a request: notifies the server if it sleeps. Returns
+    /// whether it did.
+    pub fn sent(&mut self) -> bool {
+        // Orders the request's store before the count's (or state's) load; pairs with the
+        // server's fence between counting itself a sleeper and its last look at the queue.
+        fence(Ordering::SeqCst);
+        self.wake_if_sleeping()
     }
 
     /// Blocks until the server notifies this client or `timeout` passes. The caller looks
@@ -778,6 +947,25 @@ mod tests {
     }
 
     #[test]
+    fn an_idle_server_is_woken_by_the_event_through_its_relay() {
+        let service = unique_service("relayed");
+        let echo = EchoServer::spawn_with(&service, FOREVER).expect("echo");
+        let mut client = connect(&service);
+        assert!(client.wakes_by_doorbell(), "the server made a doorbell");
+        client.wake_by_event();
+        let mut observer = Observer::new(&service);
+        for steps in 1..=3 {
+            observer.wait_until_asleep();
+            let reply = client
+                .send_raw(echo_request(steps))
+                .expect("the server woke");
+            assert_eq!(reply.steps.len(), steps as usize);
+        }
+        assert_eq!(client.server_wakeups(), 3);
+        assert_eq!(echo.stop(), 3);
+    }
+
+    #[test]
     fn a_client_that_blocks_for_its_reply_is_woken() {
         let service = unique_service("client-woken");
         let echo = EchoServer::spawn_with(&service, FOREVER).expect("echo");
@@ -803,11 +991,20 @@ mod tests {
     /// returns how many found the server asleep. The client blocks for its reply as long
     /// as its timeout allows: when `always_ask`, for every reply, right away; otherwise
     /// when the server was asleep, after polling a random while.
-    fn sporadic_client(service: &str, seed: u64, requests: u64, always_ask: bool) -> u64 {
+    fn sporadic_client(
+        service: &str,
+        seed: u64,
+        requests: u64,
+        always_ask: bool,
+        by_event: bool,
+    ) -> u64 {
         let block = crate::transport::BackoffPolicy::SERVER
             .yield_until
             .as_micros() as u64;
         let mut client = connect(service);
+        if by_event {
+            client.wake_by_event();
+        }
         let mut rng = StdRng::seed_from_u64(seed);
         for i in 0..requests {
             let gap = match rng.gen_range(0..10) {
@@ -844,21 +1041,28 @@ mod tests {
         // Alone, a client's gap is the server's idle time: many requests arrive just as
         // the server goes to sleep.
         let alone = 1500;
-        let wakeups = sporadic_client(&service, 1, alone, false);
+        let wakeups = sporadic_client(&service, 1, alone, false, false);
         assert!(
             wakeups > alone / 4,
             "{wakeups} wake-ups for {alone} requests"
         );
-        // Together, one of them asking for every reply.
+        // Alone again, waking the server by the event through its relay, as clients in
+        // other languages do.
+        let wakeups = sporadic_client(&service, 2, alone, false, true);
+        assert!(
+            wakeups > alone / 4,
+            "{wakeups} wake-ups by event for {alone} requests"
+        );
+        // Together, one of them asking for every reply, one waking by the event.
         let threads: Vec<_> = (0..3u64)
             .map(|t| {
                 let service = service.clone();
-                std::thread::spawn(move || sporadic_client(&service, 10 + t, 800, t == 0))
+                std::thread::spawn(move || sporadic_client(&service, 10 + t, 800, t == 0, t == 2))
             })
             .collect();
         for t in threads {
             t.join().expect("client thread");
         }
-        assert_eq!(echo.stop(), alone + 3 * 800);
+        assert_eq!(echo.stop(), 2 * alone + 3 * 800);
     }
 }
