@@ -822,7 +822,7 @@ impl<'a> LabelView<'a> {
     ///
     /// Two passes. First the links, from `s` forwards to the hub and from `t` backwards to
     /// it: each a load that waits on the one before, so the two chains are taken in
-    /// lock-step to overlap their cache misses, and nothing else is done on the way. Then
+    /// lock-step to overlap their cache misses, and nothing else is read on the way. Then
     /// the vertex of every entry reached, through the [`OwnerTable`]: loads independent
     /// of each other, which the processor overlaps freely.
     pub(crate) fn path(&self, s: u32, t: u32, m: Meeting, path: &mut Vec<u32>) -> bool {
@@ -839,14 +839,19 @@ impl<'a> LabelView<'a> {
         // Entry indices fit in 32 bits (the build refuses more entries).
         path[0] = u32::try_from(ka).ok()?;
         path[last] = u32::try_from(kb).ok()?;
+        // Only the links are read on the way: an entry's hub and distance would be a
+        // second cache miss each step, on the chain's critical path, and they check
+        // nothing the end does not (the walk's length is fixed by the distances, both
+        // chains must end on the hub's own entries of one vertex, and the caller checks
+        // every step against the edges).
         while da > 0 || db > 0 {
             if da > 0 {
-                ka = self.link(ka, rank, da)?;
+                ka = *self.parents.get(ka)? as usize;
                 da -= 1;
                 path[hub_at - da as usize] = u32::try_from(ka).ok()?;
             }
             if db > 0 {
-                kb = self.link(kb, rank, db)?;
+                kb = *self.parents.get(kb)? as usize;
                 db -= 1;
                 path[hub_at + db as usize] = u32::try_from(kb).ok()?;
             }
