@@ -10,10 +10,11 @@ in parts and reassembled.
 How it waits (the wake-up protocol of ``planner-server/src/wake.rs``): every request
 asks to be woken with its reply (``WAKE_ME`` and the id of this client's listener on
 ``S/wake/client``), and after sending, the client notifies ``S/wake/server`` so that an
-idle server blocked on its listener wakes at once. Python has no memory fence to order
-the send before a look at the server's published state, so it notifies after every
-request, as ``wake.rs`` prescribes for such clients; while the server is busy that costs
-no datagram. The client then blocks on its listener in slices of at most 100 ms and looks
+idle server wakes at once (the server's relay thread listens there and rings the doorbell
+the server blocks on). Python has no memory fence to order the send before a look at the
+server's published state, so it notifies after every request, as ``wake.rs`` prescribes
+for such clients; while the server is busy that costs one datagram to the relay. The
+client then blocks on its listener in slices of at most 100 ms and looks
 for the reply after every return: it never spins, and a server that died is noticed
 within a slice.
 """
@@ -266,7 +267,7 @@ class PlannerClient:
         try:
             if pending.number_of_server_connections == 0:
                 raise ServerNotFound(self._no_server())
-            # After the send: a server blocked on its listener wakes now.
+            # After the send: a sleeping server wakes now (through its relay).
             self._notifier.notify()
             return self._wait(pending, wire, deadline)
         finally:
