@@ -22,8 +22,9 @@
 //! | 16     | `name_len` | bytes of the service name |
 //! | 20     | `name`     | the service name (at most [`MAX_NAME`] bytes) |
 //!
-//! A server keeps the file when it stops (clients keep it mapped, and the next server on
-//! the service reuses it), and a client never writes anything but `seq`. A starting
+//! A server that stops while clients remain keeps the file (they keep it mapped, and the
+//! next server on the service reuses it, so that they ring it); one that stops alone
+//! removes it ([`crate::wake::ServerWake`]). A client never writes anything but `seq`. A starting
 //! server counts no sleepers: one killed asleep would otherwise make every client ring
 //! (a system call) on every request; there is one live server a service, so no sleeper
 //! is really forgotten.

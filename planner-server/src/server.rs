@@ -870,7 +870,9 @@ pub fn serve(config: ServerConfig, control: &ServerControl) -> Result<ServerStat
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_support::{connect, unique_service, write_chain_graph, Observer, ServerThread};
+    use crate::test_support::{
+        connect, remove_doorbell, unique_service, write_chain_graph, Observer, ServerThread,
+    };
 
     /// Longer than any test: a request whose wake-up was lost would wait this long, and
     /// time out instead.
@@ -900,6 +902,7 @@ mod tests {
             .expect("the server stopped");
         assert_eq!(stats.requests, 4);
         assert!(stats.sleeps >= 3, "{stats:?}");
+        remove_doorbell(&service);
     }
 
     #[test]
@@ -929,6 +932,7 @@ mod tests {
         second
             .stop(true, Duration::from_secs(30))
             .expect("the second server stopped");
+        remove_doorbell(&service);
     }
 
     #[test]
@@ -963,5 +967,6 @@ mod tests {
             .stop(false, Duration::from_secs(30))
             .expect("an idle server noticed the shutdown flag");
         assert_eq!(stats.reloads, 1);
+        remove_doorbell(&service);
     }
 }

@@ -25,6 +25,12 @@ pub fn unique_service(tag: &str) -> String {
     )
 }
 
+/// Removes the doorbell a test's server left for clients that outlived it (a server keeps
+/// it while clients remain: see `ServerWake`'s `Drop`).
+pub fn remove_doorbell(service: &str) {
+    let _ = std::fs::remove_file(crate::doorbell::path_of(service));
+}
+
 /// A 10 mm cube.
 fn cube() -> ObjectMeta {
     let vertices = (0..8u32)

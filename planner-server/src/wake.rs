@@ -345,6 +345,18 @@ pub struct ServerWake {
     last_failure: Cell<Option<Instant>>,
 }
 
+impl Drop for ServerWake {
+    fn drop(&mut self) {
+        // A server that stops with no client left takes its doorbell with it (the next
+        // server makes a new one, which new clients open). With clients left it stays:
+        // they keep it mapped, and a restarted server must reuse it to be rung by them.
+        // (The relay's own notifier is one of the notifiers counted.)
+        if self._server_event.dynamic_config().number_of_notifiers() <= 1 {
+            let _ = std::fs::remove_file(self.doorbell.path());
+        }
+    }
+}
+
 impl std::fmt::Debug for ServerWake {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ServerWake")
@@ -879,7 +891,7 @@ mod tests {
     use super::*;
     use crate::client::WaitPolicy;
     use crate::echo::EchoServer;
-    use crate::test_support::{connect, unique_service, Observer};
+    use crate::test_support::{connect, remove_doorbell, unique_service, Observer};
     use rand::rngs::StdRng;
     use rand::{Rng, SeedableRng};
     use schemas::ipc::{Goal, Request, Start, WireRequest};
@@ -944,6 +956,28 @@ mod tests {
         assert_eq!(client.server_wakeups(), before + 1);
         // Stopping wakes it too.
         assert_eq!(echo.stop(), 2);
+        remove_doorbell(&service);
+    }
+
+    #[test]
+    fn a_server_that_stops_without_clients_removes_its_doorbell() {
+        let service = unique_service("tidy");
+        let echo = EchoServer::spawn(&service).expect("echo");
+        let bell = crate::doorbell::path_of(&service);
+        assert!(bell.exists(), "{} made", bell.display());
+        {
+            let mut client = connect(&service);
+            client.send_raw(echo_request(1)).expect("reply");
+        }
+        assert_eq!(echo.stop(), 1);
+        assert!(!bell.exists(), "{} left behind", bell.display());
+        // With a client left, the doorbell stays for the next server.
+        let echo = EchoServer::spawn(&service).expect("echo again");
+        let client = connect(&service);
+        assert_eq!(echo.stop(), 0);
+        assert!(bell.exists(), "{} removed under a client", bell.display());
+        drop(client);
+        let _ = std::fs::remove_file(&bell);
     }
 
     #[test]
@@ -963,6 +997,7 @@ mod tests {
         }
         assert_eq!(client.server_wakeups(), 3);
         assert_eq!(echo.stop(), 3);
+        remove_doorbell(&service);
     }
 
     #[test]
@@ -984,6 +1019,7 @@ mod tests {
             assert_eq!(reply.steps.len(), steps as usize);
         }
         assert_eq!(echo.stop(), 49);
+        remove_doorbell(&service);
     }
 
     /// Sends `requests` echo requests from a client of its own, each after a gap drawn
