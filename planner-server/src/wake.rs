@@ -9,7 +9,7 @@
 //!
 //! | service          | pattern                  | ports                                                   | limits |
 //! |------------------|--------------------------|---------------------------------------------------------|--------|
-//! | `S/wake/server`  | event                    | the server's relay's [`Listener`]; a [`Notifier`] per client | 2 listeners, 64 notifiers |
+//! | `S/wake/server`  | event                    | the server's relay's [`Listener`]; a [`Notifier`] per client, and the server's (to stop its relay) | 2 listeners, 66 notifiers |
 //! | `S/wake/client`  | event                    | a [`Listener`] per client; the server's [`Notifier`]    | 64 listeners, 2 notifiers |
 //! | `S/wake/state`   | publish-subscribe, `u64` | the server's [`Publisher`] of [`SERVER_AWAKE`] / [`SERVER_SLEEPING`]; a [`Subscriber`] per client | 2 publishers, 64 subscribers, history 1, buffer 2, safe overflow |
 //!
@@ -386,7 +386,9 @@ impl ServerWake {
     /// port finds these services too.
     pub fn create(node: &Node<ipc::Service>, service: &str) -> Result<ServerWake, WakeError> {
         let names = WakeNames::of(service);
-        let server_event = event_service(node, &names.server, MAX_SERVERS, MAX_CLIENTS)?;
+        // Every client's notifier, and each server's own (which stops its relay).
+        let server_event =
+            event_service(node, &names.server, MAX_SERVERS, MAX_CLIENTS + MAX_SERVERS)?;
         let client_event = event_service(node, &names.client, MAX_CLIENTS, MAX_SERVERS)?;
         let state_service = state_service(node, &names.state)?;
         let state = state_service
@@ -957,6 +959,31 @@ mod tests {
         // Stopping wakes it too.
         assert_eq!(echo.stop(), 2);
         remove_doorbell(&service);
+    }
+
+    #[test]
+    fn as_many_clients_as_the_service_admits_can_wake_the_server() {
+        let service = unique_service("full");
+        let echo = EchoServer::spawn_with(&service, FOREVER).expect("echo");
+        // The observer is a client of the wake-up services too: the last one admitted.
+        let mut clients: Vec<_> = (1..MAX_CLIENTS).map(|_| connect(&service)).collect();
+        let mut observer = Observer::new(&service);
+        observer.wait_until_asleep();
+        // The last client wakes it, by its doorbell and by the event alike.
+        let last = clients.last_mut().expect("clients");
+        assert_eq!(
+            last.send_raw(echo_request(2)).expect("woken").steps.len(),
+            2
+        );
+        last.wake_by_event();
+        observer.wait_until_asleep();
+        assert_eq!(
+            last.send_raw(echo_request(3)).expect("relayed").steps.len(),
+            3
+        );
+        assert_eq!(echo.stop(), 2);
+        drop(clients);
+        drop(observer);
     }
 
     #[test]
