@@ -175,8 +175,9 @@ impl Doorbell {
         }
         // SAFETY: the mapping is only ever read and written through atomics (the words)
         // or before the magic is published (the server's initialisation), and the file's
-        // length was checked above; another process shrinking the file would be a
-        // foreign writer, which /dev/shm's permissions (owner only) keep out.
+        // length was checked above. The file is the owner's only (mode 0600); a process
+        // of the same user that shrank it would fault us (SIGBUS), as it would by
+        // shrinking iceoryx2's own segments.
         let map = unsafe { MmapMut::map_mut(&file) }.map_err(|source| DoorbellError::Io {
             path: path.clone(),
             source,
