@@ -593,38 +593,38 @@ impl CaptureIndex {
     /// in turn), appended to `out`; `-∞` for a step that has none (an unknown id, another
     /// base face).
     ///
-    /// The same numbers as asking step by step, in about half the time on a long plan:
-    /// the configurations of a plan lie far apart in memory, and reading all their
-    /// records first, in a loop of independent loads, lets the processor overlap the
-    /// cache misses that a step-by-step loop takes one after another; the parts of the
-    /// prototypes' records a margin reads are asked for in the same way before the first
-    /// margin is computed.
+    /// The same numbers as asking step by step, faster on a long plan: the configurations
+    /// of a plan lie far apart in memory, and asking for the parts of the prototypes'
+    /// records a margin reads, in a loop of independent loads before the first margin is
+    /// computed, lets the processor overlap the cache misses that a step-by-step loop
+    /// takes one after another (a planner asks for the members' records the same way with
+    /// [`CaptureIndex::prefetch`] while it checks the plan). No allocation: a server
+    /// calls it on every plan.
     pub fn step_margins(&self, path: &[u32], out: &mut Vec<f64>) {
-        let members: Vec<Option<Member>> = path
-            .iter()
-            .map(|&id| self.members.get(id as usize).copied())
-            .collect();
-        let protos: Vec<Option<&Proto>> = members
-            .iter()
-            .map(|m| m.and_then(|m| self.protos.get(m.proto as usize)))
-            .inspect(|p| {
-                if let Some(p) = p {
-                    prefetch_all(&p.geometry);
-                    prefetch_all(&p.rel);
-                }
-            })
-            .collect();
+        let member = |id: u32| {
+            let m = self.members.get(id as usize)?;
+            Some((*m, self.protos.get(m.proto as usize)?))
+        };
+        for &id in path {
+            if let Some((_, p)) = member(id) {
+                prefetch_all(&p.geometry);
+                prefetch_all(&p.rel);
+            }
+        }
         let gr = self.gripper.grid[1];
-        for i in 1..path.len() {
-            let margin = match (members[i - 1], protos[i - 1], members[i], protos[i]) {
-                (Some(a), Some(pa), Some(b), Some(pb)) => {
-                    let pose = a.pose(pa.geometry.base_face());
-                    self.geometry_at(pb, [b.cell / gr, b.cell % gr])
-                        .margin(&pose)
-                }
+        let mut from = path.first().and_then(|&id| member(id));
+        for &id in path.iter().skip(1) {
+            let to = member(id);
+            let margin = match (from, to) {
+                // A member's θ is its prototype's bit for bit (it is part of the key), so
+                // the prototype's cos and sin are the pose's.
+                (Some((a, pa)), Some((b, pb))) => self
+                    .geometry_at(pb, [b.cell / gr, b.cell % gr])
+                    .margin_turned(&a.pose(pa.geometry.base_face()), pa.geometry.cos_sin()),
                 _ => None,
             };
             out.push(margin.unwrap_or(f64::NEG_INFINITY));
+            from = to;
         }
     }
 

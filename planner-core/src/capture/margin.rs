@@ -297,11 +297,27 @@ impl ConfigGeometry {
             return None;
         }
         let (s, c) = pose.theta.sin_cos();
+        Some(self.pin_margins_turned(pose, (c, s)))
+    }
+
+    /// [`Self::pin_margins`] of a pose on this base face with finite coordinates, given
+    /// `(cos, sin)` of its θ.
+    fn pin_margins_turned(&self, pose: &Pose, (c, s): (f64, f64)) -> [f64; 3] {
         let rel = self.relative(c, s);
-        Some(
-            self.pins
-                .map(|p| pin_point(&p, rel, pose.x, pose.y, 0.0, 0.0)),
-        )
+        self.pins
+            .map(|p| pin_point(&p, rel, pose.x, pose.y, 0.0, 0.0))
+    }
+
+    /// [`Self::margin`] given `(cos, sin)` of the pose's θ (a caller that has them spares
+    /// the trigonometry); `None` as there.
+    pub(crate) fn margin_turned(&self, pose: &Pose, cos_sin: (f64, f64)) -> Option<f64> {
+        if pose.base_face != self.base_face
+            || !(pose.x.is_finite() && pose.y.is_finite() && pose.theta.is_finite())
+        {
+            return None;
+        }
+        let m = self.pin_margins_turned(pose, cos_sin);
+        Some(m[0].min(m[1]).min(m[2]))
     }
 
     /// The margin of `pose` for this configuration: the least of [`Self::pin_margins`];
