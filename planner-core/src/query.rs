@@ -213,40 +213,54 @@ impl<'g> Planner<'g> {
 
     /// The answer to `q`.
     pub fn plan(&mut self, q: &Question) -> Result<Answer, QueryError> {
-        let starts: Vec<Start> = match q.from {
-            Origin::Config(id) => vec![Start {
-                id,
-                margin: f64::INFINITY,
-            }],
+        // A single start or goal (the common request) is a slice of one, not a vector: a
+        // server answers many of these and need not allocate for them.
+        let (one_start, one_goal, many_starts, many_goals);
+        let starts: &[Start] = match q.from {
+            Origin::Config(id) => {
+                one_start = Start {
+                    id,
+                    margin: f64::INFINITY,
+                };
+                std::slice::from_ref(&one_start)
+            }
             Origin::Observed(b) => {
                 let c = self.captures(&b)?;
                 if c.is_empty() {
                     return Err(QueryError::NoCapture);
                 }
-                c.into_iter()
+                many_starts = c
+                    .into_iter()
                     .map(|c| Start {
                         id: c.id,
                         margin: c.margin,
                     })
-                    .collect()
+                    .collect::<Vec<_>>();
+                &many_starts
             }
         };
-        let goals: Vec<u32> = match q.to {
-            Destination::Config(id) => vec![id],
-            Destination::Nearest(pose) => vec![self.nearest(&pose)?],
+        let goals: &[u32] = match q.to {
+            Destination::Config(id) => {
+                one_goal = id;
+                std::slice::from_ref(&one_goal)
+            }
+            Destination::Nearest(pose) => {
+                one_goal = self.nearest(&pose)?;
+                std::slice::from_ref(&one_goal)
+            }
             Destination::Region(b) => {
                 self.check_pose(&b.pose())?;
-                let g = self.captures.configs_in(&b);
-                if g.is_empty() {
+                many_goals = self.captures.configs_in(&b);
+                if many_goals.is_empty() {
                     return Err(QueryError::NoConfigInRegion);
                 }
-                g
+                &many_goals
             }
         };
         let answer = if q.robust {
             let r = self
                 .robust
-                .plan_with(&starts, &goals, self.captures)
+                .plan_with(starts, goals, self.captures)
                 .map_err(robust_error)?;
             let mut margins = Vec::with_capacity(r.path.len());
             margins.push(r.start_margin);
@@ -257,7 +271,7 @@ impl<'g> Planner<'g> {
                 robustness: r.robustness,
             }
         } else {
-            let (start, path) = self.fewest_steps(&starts, &goals, q.max_steps)?;
+            let (start, path) = self.fewest_steps(starts, goals, q.max_steps)?;
             self.with_margins(start, path)
         };
         if let Some(limit) = q.max_steps {
@@ -280,10 +294,13 @@ impl<'g> Planner<'g> {
         max_steps: Option<u32>,
     ) -> Result<(Start, Vec<u32>), QueryError> {
         if let ([s], [g]) = (starts, goals) {
-            let captures = self.captures;
-            let plan = self
-                .searcher
-                .plan_with(s.id, *g, max_steps, |p| captures.prefetch(p))?;
+            let (captures, graph) = (self.captures, self.graph);
+            // What the margins and the caller's reply read of the plan's configurations,
+            // asked for while the plan is checked against the edges.
+            let plan = self.searcher.plan_with(s.id, *g, max_steps, |p| {
+                captures.prefetch(p);
+                graph.prefetch_configs(p);
+            })?;
             return Ok((*s, plan.path));
         }
         let mut best: Option<(Start, Vec<u32>)> = None;
