@@ -1,6 +1,6 @@
 //! Capture and robustness on the default graph: the index's build, captures per request
-//! for boxes of three sizes, the margin of one step, and robust plans against plain ones
-//! (labels and search).
+//! for boxes of three sizes, the margin of one step and those of a whole plan, and robust
+//! plans against plain ones (labels and search).
 //!
 //! `cargo bench -p planner-core --bench capture` builds the bundled default graph into a
 //! temporary file first (20–40 s); `CAPTURE_GRAPH=path/to/file.graph` uses that file
@@ -135,6 +135,22 @@ fn benches(c: &mut Criterion) {
             pairs.push((a, b));
         }
     }
+    // The margins of a whole plan, as a server computes them for every plain plan it
+    // answers (the plans of the pairs above, one a call, so most reads miss the cache).
+    let paths: Vec<Vec<u32>> = pairs
+        .iter()
+        .filter_map(|&(a, b)| searcher.plan(a, b, None).ok().map(|p| p.path))
+        .collect();
+    let (mut k, mut out) = (0, Vec::new());
+    group.bench_function("step-margins-of-a-plan", |b| {
+        b.iter(|| {
+            k = (k + 1) % paths.len();
+            out.clear();
+            index.step_margins(black_box(&paths[k]), &mut out);
+            out.len()
+        })
+    });
+
     let mut planner = RobustPlanner::new(&g);
     let ways: &[(&str, bool)] = if g.has_labels() {
         &[("labels", true), ("search", false)]

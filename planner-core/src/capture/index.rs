@@ -43,7 +43,7 @@
 //! orientation bucket only, so its cost hardly depends on the box's size (figures:
 //! `docs/performance.md`, "Capture and robust plans").
 
-use super::margin::{rotate_back, ConfigGeometry, PoseBox, RecordError, Sweep};
+use super::margin::{plane_point, rotate_back, ConfigGeometry, PoseBox, RecordError, Sweep};
 use crate::graph_file::Graph;
 use crate::gripper::GripperError;
 use crate::mesh::MeshError;
@@ -226,6 +226,37 @@ struct Proto {
     members: Members,
 }
 
+/// What the margin of a step reads of the prototype at either end: a server computes one
+/// for every step of every plan, and these records keep it to two cache lines a
+/// configuration.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct StepProto {
+    /// Per pin, `(w_x, w_y, w_z · z_tip + e − ρ)` ([`plane_point`]).
+    planes: [[f64; 3]; 3],
+    /// cos and sin of θ_b.
+    cos_sin: (f64, f64),
+    /// Pin cells relative to pin 0 (32-bit: the index refuses larger grids).
+    rel: [[i32; 2]; 3],
+    base_face: u32,
+}
+
+impl StepProto {
+    fn of(p: &Proto) -> StepProto {
+        let g = &p.geometry;
+        StepProto {
+            planes: g
+                .pins()
+                .map(|p| [p.normal.x, p.normal.y, p.normal.z * p.tip.z + p.offset]),
+            cos_sin: g.cos_sin(),
+            // The grid fits in i32 (checked before any prototype is made), so do the
+            // differences of its cells.
+            rel: p.rel.map(|c| c.map(|v| v as i32)),
+            base_face: g.base_face(),
+        }
+    }
+}
+
 /// The triangle Δ of a prototype as a function of φ = θ − θ_b, for pin 0 at cell (0, 0).
 ///
 /// Line i is `u_i · t <= c_i` with `u_i = Rz(φ) h_i` (h_i the horizontal part of w_i),
@@ -362,6 +393,8 @@ pub struct CaptureIndex {
     gripper: Gripper,
     faces: u32,
     protos: Vec<Proto>,
+    /// What a step's margin reads of each prototype, in the order of `protos`.
+    step_protos: Vec<StepProto>,
     members: Vec<Member>,
     listed: Vec<([u32; 2], u32)>,
     /// Per base face and bucket, `bucket_protos[bucket_offsets[i]..bucket_offsets[i + 1]]`.
@@ -380,7 +413,8 @@ impl CaptureIndex {
         let tolerance = poly.tolerance();
         let configs = graph.configs();
         let [gq, gr] = gripper.grid;
-        if gq.checked_mul(gr).is_none() {
+        // Cells relative to pin 0 are then 32-bit too ([`StepProto`]).
+        if gq.checked_mul(gr).is_none() || gq.max(gr) > i32::MAX as u32 {
             return Err(CaptureError::GridTooLarge { grid: [gq, gr] });
         }
         let record = |id: u32, source| CaptureError::Record { id, source };
@@ -491,6 +525,7 @@ impl CaptureIndex {
 
         let faces = poly.faces().len() as u32;
         let (bucket_offsets, bucket_protos) = buckets(&protos, faces as usize, tolerance);
+        let step_protos = protos.iter().map(StepProto::of).collect();
         Ok(CaptureIndex {
             graph_hash: graph.graph_hash(),
             size: poly.size(),
@@ -498,6 +533,7 @@ impl CaptureIndex {
             gripper,
             faces,
             protos,
+            step_protos,
             members,
             listed,
             bucket_offsets,
@@ -594,38 +630,57 @@ impl CaptureIndex {
     /// base face).
     ///
     /// The same numbers as asking step by step, faster on a long plan: the configurations
-    /// of a plan lie far apart in memory, and asking for the parts of the prototypes'
-    /// records a margin reads, in a loop of independent loads before the first margin is
-    /// computed, lets the processor overlap the cache misses that a step-by-step loop
-    /// takes one after another (a planner asks for the members' records the same way with
-    /// [`CaptureIndex::prefetch`] while it checks the plan). No allocation: a server
-    /// calls it on every plan.
+    /// of a plan lie far apart in memory, and asking for the prototypes' compact records
+    /// (two cache lines each, where a prototype's full record spans eight), in a loop of
+    /// independent loads before the first margin is computed, lets the processor overlap
+    /// the cache misses that a step-by-step loop takes one after another (a planner asks
+    /// for the members' records the same way with [`CaptureIndex::prefetch`] while it
+    /// checks the plan). No allocation: a server calls it on every plan.
     pub fn step_margins(&self, path: &[u32], out: &mut Vec<f64>) {
         let member = |id: u32| {
             let m = self.members.get(id as usize)?;
-            Some((*m, self.protos.get(m.proto as usize)?))
+            Some((*m, self.step_protos.get(m.proto as usize)?))
         };
         for &id in path {
             if let Some((_, p)) = member(id) {
-                prefetch_all(&p.geometry);
-                prefetch_all(&p.rel);
+                prefetch_all(p);
             }
         }
-        let gr = self.gripper.grid[1];
         let mut from = path.first().and_then(|&id| member(id));
         for &id in path.iter().skip(1) {
             let to = member(id);
             let margin = match (from, to) {
-                // A member's θ is its prototype's bit for bit (it is part of the key), so
-                // the prototype's cos and sin are the pose's.
-                (Some((a, pa)), Some((b, pb))) => self
-                    .geometry_at(pb, [b.cell / gr, b.cell % gr])
-                    .margin_turned(&a.pose(pa.geometry.base_face()), pa.geometry.cos_sin()),
+                (Some((a, pa)), Some((b, pb))) => self.step_margin(&a, pa, &b, pb),
                 _ => None,
             };
             out.push(margin.unwrap_or(f64::NEG_INFINITY));
             from = to;
         }
+    }
+
+    /// The margin of the step from member `a` (of prototype `pa`) to member `b` (of
+    /// `pb`): the numbers of [`ConfigGeometry::margin`] of `b`'s geometry at `a`'s pose,
+    /// bit for bit, read from the two compact records alone.
+    fn step_margin(&self, a: &Member, pa: &StepProto, b: &Member, pb: &StepProto) -> Option<f64> {
+        if pa.base_face != pb.base_face
+            || !(a.x.is_finite() && a.y.is_finite() && a.theta.is_finite())
+        {
+            return None;
+        }
+        // A member's θ is its prototype's bit for bit (it is part of the key), so the
+        // prototype's cos and sin are the pose's.
+        let (cb, sb) = pb.cos_sin;
+        let turned = rotate_back(pa.cos_sin, cb, sb);
+        let gr = self.gripper.grid[1];
+        let cell = [i64::from(b.cell / gr), i64::from(b.cell % gr)];
+        let pin = |i: usize| {
+            let [dq, dr] = pb.rel[i];
+            let tip = self
+                .gripper
+                .pin_xy(cell[0] + i64::from(dq), cell[1] + i64::from(dr));
+            plane_point(pb.planes[i], tip, turned, a.x, a.y, 0.0, 0.0)
+        };
+        Some(pin(0).min(pin(1)).min(pin(2)))
     }
 
     /// Every configuration that captures `b` (box margin `>= 0`), widest margin first,

@@ -297,27 +297,11 @@ impl ConfigGeometry {
             return None;
         }
         let (s, c) = pose.theta.sin_cos();
-        Some(self.pin_margins_turned(pose, (c, s)))
-    }
-
-    /// [`Self::pin_margins`] of a pose on this base face with finite coordinates, given
-    /// `(cos, sin)` of its θ.
-    fn pin_margins_turned(&self, pose: &Pose, (c, s): (f64, f64)) -> [f64; 3] {
         let rel = self.relative(c, s);
-        self.pins
-            .map(|p| pin_point(&p, rel, pose.x, pose.y, 0.0, 0.0))
-    }
-
-    /// [`Self::margin`] given `(cos, sin)` of the pose's θ (a caller that has them spares
-    /// the trigonometry); `None` as there.
-    pub(crate) fn margin_turned(&self, pose: &Pose, cos_sin: (f64, f64)) -> Option<f64> {
-        if pose.base_face != self.base_face
-            || !(pose.x.is_finite() && pose.y.is_finite() && pose.theta.is_finite())
-        {
-            return None;
-        }
-        let m = self.pin_margins_turned(pose, cos_sin);
-        Some(m[0].min(m[1]).min(m[2]))
+        Some(
+            self.pins
+                .map(|p| pin_point(&p, rel, pose.x, pose.y, 0.0, 0.0)),
+        )
     }
 
     /// The margin of `pose` for this configuration: the least of [`Self::pin_margins`];
@@ -438,11 +422,25 @@ impl Sweep {
 /// One pin's least margin over the rectangle at one orientation (cos, sin of φ): the
 /// centre's less `|u_x| dx + |u_y| dy`.
 #[inline]
-fn pin_point(p: &PinPlane, (c, s): (f64, f64), x: f64, y: f64, dx: f64, dy: f64) -> f64 {
-    let (a, b) = (p.normal.x, p.normal.y);
+fn pin_point(p: &PinPlane, turned: (f64, f64), x: f64, y: f64, dx: f64, dy: f64) -> f64 {
+    let plane = [p.normal.x, p.normal.y, p.normal.z * p.tip.z + p.offset];
+    plane_point(plane, (p.tip.x, p.tip.y), turned, x, y, dx, dy)
+}
+
+/// [`pin_point`] of a pin given as `[w_x, w_y, w_z · z_tip + e − ρ]` with its tip at
+/// `(x_tip, y_tip)`: all a margin reads of a pin, which the capture index keeps compact.
+#[inline]
+pub(crate) fn plane_point(
+    [a, b, k]: [f64; 3],
+    (tx, ty): (f64, f64),
+    (c, s): (f64, f64),
+    x: f64,
+    y: f64,
+    dx: f64,
+    dy: f64,
+) -> f64 {
     let (ux, uy) = (c * a - s * b, s * a + c * b);
-    let k = p.normal.z * p.tip.z + p.offset;
-    ux * (p.tip.x - x) + uy * (p.tip.y - y) + k - ux.abs() * dx - uy.abs() * dy
+    ux * (tx - x) + uy * (ty - y) + k - ux.abs() * dx - uy.abs() * dy
 }
 
 /// One pin's least margin over the box: the least over the rectangle's corners of the

@@ -1134,3 +1134,36 @@ fn robust_plan_errors() {
     let p = planner.plan(4, 4, &f.index).expect("no steps");
     assert_eq!((p.path.clone(), p.robustness), (vec![4], f64::INFINITY));
 }
+
+#[test]
+fn grids_beyond_32_bit_cells_are_refused() {
+    let f = small_graph();
+    let dir = tempfile::tempdir().expect("tempdir");
+    // The small graph's records use a 3x3 corner of any grid; a 1-wide grid makes its
+    // records unreadable (cells off the grid), which is another error than the grid's.
+    for (grid, refused) in [
+        ([2, 1 << 31], true),
+        ([1, (1 << 31) + 5], true),
+        ([1 << 16, 1 << 16], true),
+        ([1, (1 << 31) - 1], false),
+        ([3, 1 << 30], false),
+    ] {
+        let mut meta = f.built.meta.clone();
+        meta.gripper.grid = grid;
+        let path = dir.path().join("grid.graph");
+        let data = GraphData {
+            meta: &meta,
+            configs: &f.built.enumeration.configs,
+            edges: &f.built.edges,
+        };
+        write_graph(&path, &data).expect("write");
+        let got = CaptureIndex::new(&Graph::open(&path).expect("open"));
+        match got {
+            Err(CaptureError::GridTooLarge { grid: g }) => {
+                assert!(refused, "{grid:?} refused");
+                assert_eq!(g, grid);
+            }
+            _ => assert!(!refused, "{grid:?} not refused for its grid"),
+        }
+    }
+}
