@@ -1,6 +1,7 @@
 //! Capture and robustness on the default graph: the index's build, captures per request
-//! for boxes of three sizes, the margin of one step and those of a whole plan, and robust
-//! plans against plain ones (labels and search).
+//! for boxes of three sizes, the margin of one step and those of a whole plan, a plain plan
+//! with its margins (a server's answer), and robust plans against plain ones (labels and
+//! search).
 //!
 //! `cargo bench -p planner-core --bench capture` builds the bundled default graph into a
 //! temporary file first (20–40 s); `CAPTURE_GRAPH=path/to/file.graph` uses that file
@@ -11,6 +12,7 @@ use planner_core::capture::{CaptureIndex, PoseBox, RobustPlanner};
 use planner_core::graph_file::{write_graph, Graph, GraphData};
 use planner_core::pipeline::{build, EdgeMethod, Quiet};
 use planner_core::pose::{of_record, Pose};
+use planner_core::query::{Destination, Origin, Planner, Question};
 use planner_core::search::Searcher;
 use planner_core::{Gripper, Polyhedron};
 use rand::{Rng, SeedableRng};
@@ -168,6 +170,23 @@ fn benches(c: &mut Criterion) {
             })
         });
     }
+    // The whole answer a server gives a plan request between two configurations: the
+    // plan and its margins (`query::Planner`, labels when the file has them).
+    let mut query = Planner::new(&g, &index);
+    let mut i = 0;
+    group.bench_function("plan-with-margins", |b| {
+        b.iter(|| {
+            i = (i + 1) % pairs.len();
+            let (a, c) = pairs[i];
+            let q = Question {
+                from: Origin::Config(a),
+                to: Destination::Config(c),
+                max_steps: None,
+                robust: false,
+            };
+            query.plan(black_box(&q)).map(|p| p.robustness)
+        })
+    });
     // From a small box around a reachable start's pose.
     let boxes: Vec<(PoseBox, u32)> = pairs
         .iter()

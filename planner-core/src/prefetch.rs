@@ -17,9 +17,16 @@ pub(crate) fn prefetch<T>(slice: &[T], i: usize) {
 /// Asks for every cache line of `*x` and returns at once.
 #[inline(always)]
 pub(crate) fn prefetch_all<T>(x: &T) {
+    prefetch_head(x, std::mem::size_of::<T>());
+}
+
+/// Asks for the cache lines of the first `len` bytes of `*x` (all of it if it is
+/// shorter) and returns at once: for a caller that reads only the leading fields.
+#[inline(always)]
+pub(crate) fn prefetch_head<T>(x: &T, len: usize) {
     const LINE: usize = 64;
     let start = x as *const T as usize;
-    let end = start + std::mem::size_of::<T>();
+    let end = start + len.min(std::mem::size_of::<T>());
     let mut at = start & !(LINE - 1);
     while at < end {
         prefetch_line(at as *const u8);

@@ -309,14 +309,18 @@ impl Graph {
         self.configs().get(id as usize)
     }
 
-    /// Asks the processor for the records of `ids` and returns at once: a caller about
-    /// to read the records of a plan, scattered over the file, takes their cache misses
-    /// together instead of one after another. Ids out of range are passed over.
+    /// Asks the processor for the records of `ids` up to the pose (`theta`; not the
+    /// rotation and translation after it) and returns at once: a caller about to read
+    /// the steps of a plan, scattered over the file, takes their cache misses together
+    /// instead of one after another, and no line it will not read. Ids out of range are
+    /// passed over.
     pub fn prefetch_configs(&self, ids: &[u32]) {
+        // Two of a record's three cache lines.
+        const STEP: usize = std::mem::offset_of!(ConfigRecord, rotation);
         let configs = self.configs();
         for &id in ids {
             if let Some(rec) = configs.get(id as usize) {
-                crate::prefetch::prefetch_all(rec);
+                crate::prefetch::prefetch_head(rec, STEP);
             }
         }
     }
