@@ -89,8 +89,14 @@ pub enum CaptureError {
         #[source]
         source: RecordError,
     },
-    /// The gripper has more pins than 32-bit cell numbers hold.
-    #[error("the graph's gripper has a {}x{} grid, more pins than the index numbers", grid[0], grid[1])]
+    /// The gripper has more pins than 32-bit cell numbers hold, or a side longer than
+    /// 32-bit signed cell differences do.
+    #[error(
+        "the graph's gripper has a {}x{} grid: the capture index numbers at most 4294967295 \
+         pins and 2147483647 a side",
+        grid[0],
+        grid[1]
+    )]
     GridTooLarge {
         /// Its grid.
         grid: [u32; 2],

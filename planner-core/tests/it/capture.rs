@@ -1159,9 +1159,11 @@ fn grids_beyond_32_bit_cells_are_refused() {
         write_graph(&path, &data).expect("write");
         let got = CaptureIndex::new(&Graph::open(&path).expect("open"));
         match got {
-            Err(CaptureError::GridTooLarge { grid: g }) => {
+            Err(e @ CaptureError::GridTooLarge { grid: g }) => {
                 assert!(refused, "{grid:?} refused");
                 assert_eq!(g, grid);
+                let text = e.to_string();
+                assert!(text.contains(&format!("{}x{}", grid[0], grid[1])), "{text}");
             }
             _ => assert!(!refused, "{grid:?} not refused for its grid"),
         }
