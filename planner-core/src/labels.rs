@@ -594,6 +594,20 @@ fn hub_order(fwd: Adjacency, rev: Adjacency, max_visits: u64) -> Vec<u32> {
     order
 }
 
+/// Scratch for [`LabelView::meet_marked`]: a byte per hub rank (one per vertex), all zero
+/// between calls.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct HubMarks {
+    dist: Vec<u8>,
+}
+
+impl HubMarks {
+    /// Marks for labels of `n` vertices.
+    pub(crate) fn new(n: usize) -> HubMarks {
+        HubMarks { dist: vec![0; n] }
+    }
+}
+
 /// Where a shortest plan meets its hub: `dist(s, hub) = to_hub`, `dist(hub, t) = from_hub`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct Meeting {
@@ -718,10 +732,19 @@ impl<'a> LabelView<'a> {
     }
 
     /// The shortest distance from `s` to `t` and a hub on a shortest plan; `None` when
-    /// no plan exists. (The search takes the two steps apart; tests ask this way.)
+    /// no plan exists. (The search takes the two steps apart; tests ask this way, and
+    /// every answer is the merge's and the marking's both.)
     #[cfg(test)]
     pub(crate) fn distance(&self, s: u32, t: u32) -> Option<Meeting> {
-        self.meet(self.lists(s, t))
+        let merged = self.meet(self.lists(s, t));
+        // Room for every rank the entries hold (tests build views whose ranks exceed n).
+        let ranks = self.entries.iter().map(|&e| rank_of(e) as usize + 1).max();
+        let mut marks = HubMarks::new(ranks.unwrap_or(0).max(self.n));
+        let marked = self.meet_marked(self.lists(s, t), &mut marks);
+        assert!(marks.dist.iter().all(|&d| d == 0), "marks left behind");
+        // Tests of damaged lists (which may give two meetings) call both themselves.
+        assert_eq!(merged, marked, "{s} -> {t}");
+        merged
     }
 
     /// Asks the processor to fetch where `s`'s out-label and `t`'s in-label start, and
@@ -805,6 +828,55 @@ impl<'a> LabelView<'a> {
             j += usize::from(ry <= rx);
         }
         best
+    }
+
+    /// [`LabelView::meet`] by marking instead of merging: the hubs of the out-list are
+    /// marked in `marks` with their distances, the in-list's hubs are looked up one by
+    /// one, and the marks are cleared. The same meeting on valid lists (the in-list is
+    /// looked at in increasing rank, so of tied hubs the lowest wins, as there), faster
+    /// on long lists: its loads and stores are independent of each other, where each
+    /// step of a merge waits on the comparison before it (docs/performance.md). On
+    /// damaged lists (unsorted, ranks out of range) it answers something, maybe another
+    /// meeting than the merge; every plan is checked against the edges.
+    pub(crate) fn meet_marked(&self, lists: Lists, marks: &mut HubMarks) -> Option<Meeting> {
+        let (a0, b0) = (lists.out.start, lists.into.start);
+        let (a, b) = (&self.entries[lists.out], &self.entries[lists.into]);
+        let marked = &mut marks.dist;
+        for &x in a {
+            if let Some(m) = marked.get_mut(rank_of(x) as usize) {
+                // A distance of a valid entry is at most MAX_DIST (254): one more fits.
+                *m = dist_of(x).min(MAX_DIST) as u8 + 1;
+            }
+        }
+        let (mut best, mut at) = (u32::MAX, 0);
+        for (j, &y) in b.iter().enumerate() {
+            let m = marked.get(rank_of(y) as usize).copied().unwrap_or(0);
+            let steps = if m == 0 {
+                u32::MAX
+            } else {
+                u32::from(m - 1) + dist_of(y)
+            };
+            if steps < best {
+                (best, at) = (steps, j);
+            }
+        }
+        for &x in a {
+            if let Some(m) = marked.get_mut(rank_of(x) as usize) {
+                *m = 0;
+            }
+        }
+        if best == u32::MAX {
+            return None;
+        }
+        let hub = rank_of(b[at]);
+        let i = a.binary_search_by_key(&hub, |&x| rank_of(x)).ok()?;
+        Some(Meeting {
+            hub_rank: hub,
+            to_hub: dist_of(a[i]),
+            from_hub: dist_of(b[at]),
+            out_entry: a0 + i,
+            in_entry: b0 + at,
+        })
     }
 
     /// The link of entry `k`, which must be for hub `rank` at distance `dist`: the index
@@ -1098,7 +1170,10 @@ mod tests {
             let parents = vec![0u32; entries.len()];
             let table = OwnerTable::new(&offsets, entries.len());
             let view = LabelView::new(1, &offsets, &entries, &parents, &table).expect("labels");
-            proptest::prop_assert_eq!(view.distance(0, 0), merge_reference(&a, &b, a.len()));
+            let reference = merge_reference(&a, &b, a.len());
+            proptest::prop_assert_eq!(view.distance(0, 0), reference);
+            let mut marks = HubMarks::new(64);
+            proptest::prop_assert_eq!(view.meet_marked(view.lists(0, 0), &mut marks), reference);
         }
     }
 
@@ -1178,9 +1253,12 @@ mod tests {
             }
             let table = owners(&bad);
             let v = view(40, &bad, &table);
+            let mut marks = HubMarks::new(40);
             for s in 0..40 {
                 for t in 0..40 {
-                    if let Some(m) = v.distance(s, t) {
+                    let merged = v.meet(v.lists(s, t));
+                    let marked = v.meet_marked(v.lists(s, t), &mut marks);
+                    for m in [merged, marked].into_iter().flatten() {
                         let _ = v.path(s, t, m, &mut path);
                         assert!(path.len() <= 2 * 256 + 2);
                     }

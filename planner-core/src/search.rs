@@ -27,6 +27,7 @@
 //! [`plan_bfs_reference`] is the plain one-directional BFS the tests compare against.
 
 use crate::graph_file::Graph;
+use crate::labels::HubMarks;
 use std::collections::VecDeque;
 
 /// Why no plan exists between two configurations.
@@ -132,6 +133,8 @@ pub struct Searcher<'g> {
     fwd_frontier: Vec<u32>,
     bwd_frontier: Vec<u32>,
     next: Vec<u32>,
+    /// For reading a plan's meeting off the labels (empty for a file without them).
+    marks: HubMarks,
     use_labels: bool,
 }
 
@@ -147,6 +150,7 @@ impl<'g> Searcher<'g> {
             fwd_frontier: Vec::new(),
             bwd_frontier: Vec::new(),
             next: Vec::new(),
+            marks: HubMarks::new(if graph.has_labels() { n } else { 0 }),
             use_labels: true,
         }
     }
@@ -277,7 +281,7 @@ impl<'g> Searcher<'g> {
             self.order_verdict(from, to)?;
             return self.bidirectional(from, to, limit);
         };
-        let meeting = labels.meet(labels.lists(from, to));
+        let meeting = labels.meet_marked(labels.lists(from, to), &mut self.marks);
         if let Some(m) = meeting {
             if m.steps() > limit {
                 return Err(PlanError::StepLimit {
