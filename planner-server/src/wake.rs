@@ -984,6 +984,8 @@ mod tests {
         assert_eq!(echo.stop(), 2);
         drop(clients);
         drop(observer);
+        // The server stopped under its clients, so it kept the doorbell for the next one.
+        let _ = std::fs::remove_file(crate::doorbell::path_of(&service));
     }
 
     #[test]
