@@ -985,7 +985,7 @@ mod tests {
         drop(clients);
         drop(observer);
         // The server stopped under its clients, so it kept the doorbell for the next one.
-        let _ = std::fs::remove_file(crate::doorbell::path_of(&service));
+        remove_doorbell(&service);
     }
 
     #[test]

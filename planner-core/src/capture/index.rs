@@ -251,9 +251,7 @@ impl StepProto {
     fn of(p: &Proto) -> StepProto {
         let g = &p.geometry;
         StepProto {
-            planes: g
-                .pins()
-                .map(|p| [p.normal.x, p.normal.y, p.normal.z * p.tip.z + p.offset]),
+            planes: g.pins().map(|p| p.plane()),
             cos_sin: g.cos_sin(),
             // The grid fits in i32 (checked before any prototype is made), so do the
             // differences of its cells.
@@ -834,7 +832,7 @@ impl Proto {
     fn new(geometry: ConfigGeometry, rel: [[i64; 2]; 3], gripper: &Gripper) -> Proto {
         let pins = geometry.pins();
         let rel_xy = rel.map(|[q, r]| gripper.pin_xy(q, r));
-        let k = pins.map(|p| p.normal.z * p.tip.z + p.offset);
+        let k = pins.map(|p| p.height_term());
         let h = pins.map(|p| (p.normal.x, p.normal.y));
         let cross = |a: (f64, f64), b: (f64, f64)| a.0 * b.1 - a.1 * b.0;
         let mut lambda = [cross(h[1], h[2]), cross(h[2], h[0]), cross(h[0], h[1])];

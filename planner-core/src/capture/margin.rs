@@ -151,6 +151,20 @@ pub struct PinPlane {
     pub offset: f64,
 }
 
+impl PinPlane {
+    /// `w_z · z_tip + e − ρ`: the part of the pin's margin that no pose or shift of the
+    /// tip in the plane changes.
+    pub(crate) fn height_term(&self) -> f64 {
+        self.normal.z * self.tip.z + self.offset
+    }
+
+    /// `[w_x, w_y, w_z · z_tip + e − ρ]`: all a margin reads of the pin but its tip's
+    /// (x, y) ([`plane_point`]).
+    pub(crate) fn plane(&self) -> [f64; 3] {
+        [self.normal.x, self.normal.y, self.height_term()]
+    }
+}
+
 /// What the margin of a pose for one configuration depends on: its base face, its
 /// orientation θ_b and its three pins. See [`super`] for the formula.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -423,8 +437,7 @@ impl Sweep {
 /// centre's less `|u_x| dx + |u_y| dy`.
 #[inline]
 fn pin_point(p: &PinPlane, turned: (f64, f64), x: f64, y: f64, dx: f64, dy: f64) -> f64 {
-    let plane = [p.normal.x, p.normal.y, p.normal.z * p.tip.z + p.offset];
-    plane_point(plane, (p.tip.x, p.tip.y), turned, x, y, dx, dy)
+    plane_point(p.plane(), (p.tip.x, p.tip.y), turned, x, y, dx, dy)
 }
 
 /// [`pin_point`] of a pin given as `[w_x, w_y, w_z · z_tip + e − ρ]` with its tip at
@@ -446,8 +459,7 @@ pub(crate) fn plane_point(
 /// One pin's least margin over the box: the least over the rectangle's corners of the
 /// least of that corner's sinusoid over the swept orientations.
 fn pin_swept(p: &PinPlane, sweep: &Sweep, x: f64, y: f64, dx: f64, dy: f64) -> f64 {
-    let (a, b) = (p.normal.x, p.normal.y);
-    let k = p.normal.z * p.tip.z + p.offset;
+    let [a, b, k] = p.plane();
     let xs = [p.tip.x - x - dx, p.tip.x - x + dx];
     let ys = [p.tip.y - y - dy, p.tip.y - y + dy];
     // A zero half-width has one corner, not two equal ones.
