@@ -3,7 +3,8 @@
 //! bidirectional search, in the same run (same pairs, same order).
 //!
 //! `cargo bench -p planner-core --bench search -- [GRAPH_FILE]` (default: builds the
-//! bundled default graph into a temporary file first).
+//! bundled default graph into a temporary file first). `SEARCH_BENCH_PAIRS=N` sets the
+//! number of pairs of each kind (default 20,000; fewer for graphs answered by search alone).
 
 use planner_core::graph_file::{write_graph, Graph, GraphData};
 use planner_core::pipeline::{build, EdgeMethod, Quiet};
@@ -61,16 +62,20 @@ fn main() {
     );
     let n = graph.num_configs() as u32;
     let mut searcher = Searcher::new(&graph);
+    let pairs: usize = match std::env::var("SEARCH_BENCH_PAIRS") {
+        Ok(v) => v.parse().expect("SEARCH_BENCH_PAIRS: a number of pairs"),
+        Err(_) => 20_000,
+    };
     let mut rng = rand::rngs::StdRng::seed_from_u64(1);
     // Reachable pairs: sampled uniformly, kept when a plan exists.
     let mut reachable = Vec::new();
-    while reachable.len() < 20_000 {
+    while reachable.len() < pairs {
         let (a, b) = (rng.gen_range(0..n), rng.gen_range(0..n));
         if searcher.check_reachable(a, b).is_ok() && searcher.plan(a, b, None).is_ok() {
             reachable.push((a, b));
         }
     }
-    let uniform: Vec<(u32, u32)> = (0..20_000)
+    let uniform: Vec<(u32, u32)> = (0..pairs)
         .map(|_| (rng.gen_range(0..n), rng.gen_range(0..n)))
         .collect();
     let ways: &[(&str, bool)] = if graph.has_labels() {

@@ -28,6 +28,7 @@
 
 use crate::graph_file::Graph;
 use crate::labels::HubMarks;
+use crate::prefetch::prefetch;
 use std::collections::VecDeque;
 
 /// Why no plan exists between two configurations.
@@ -110,29 +111,125 @@ impl Plan {
     }
 }
 
-/// Per-vertex search state of one direction. `stamp` tells whether the other two fields
-/// belong to the current query, which is what spares an O(n) clear per query.
-#[derive(Clone, Copy, Default)]
-struct Mark {
-    stamp: u32,
-    dist: u32,
-    parent: u32,
+/// How many frontier vertices ahead of the one expanded [`Side::expand`] asks for the
+/// offset of a vertex's list, and for the list itself.
+const OFFSET_PREFETCH_DISTANCE: usize = 16;
+const LIST_PREFETCH_DISTANCE: usize = 8;
+
+/// One direction of the bidirectional search: which vertices it has reached (a bit
+/// each), the vertex each was reached from, and every vertex reached, level by level.
+///
+/// The bits are what every edge looks at, and a bit a vertex keeps them in cache where
+/// a record per vertex would not: on the 20x20 gripper (2.2 M configurations) both
+/// directions' bits take 560 KB, the records they replaced (12 bytes a vertex) 54 MB
+/// (`docs/performance.md`, "Path queries"). Parents are written once per vertex
+/// reached and read only to rebuild the plan.
+struct Side {
+    seen: Vec<u64>,
+    /// Of every vertex reached, the one it was reached from (itself for the root);
+    /// meaningless elsewhere.
+    parent: Vec<u32>,
+    /// Every vertex reached by this query, level after level; the frontier is the last
+    /// level, `reached[level..]`.
+    reached: Vec<u32>,
+    level: usize,
+    /// How many levels have been expanded: the frontier's distance from the root.
+    depth: u32,
+}
+
+impl Side {
+    fn new(n: usize) -> Side {
+        Side {
+            seen: vec![0; n.div_ceil(64)],
+            parent: vec![0; n],
+            reached: Vec::new(),
+            level: 0,
+            depth: 0,
+        }
+    }
+
+    fn start(&mut self, root: u32) {
+        self.seen[(root >> 6) as usize] |= 1 << (root & 63);
+        self.parent[root as usize] = root;
+        self.reached.push(root);
+    }
+
+    fn frontier_len(&self) -> usize {
+        self.reached.len() - self.level
+    }
+
+    /// Expands the frontier by one level along `(off, tgt)`, taking only vertices
+    /// `keep` allows; returns the first vertex reached that `other` has reached too.
+    fn expand(
+        &mut self,
+        other: &Side,
+        off: &[u64],
+        tgt: &[u32],
+        keep: impl Fn(usize) -> bool,
+    ) -> Option<u32> {
+        let end = self.reached.len();
+        self.depth += 1;
+        for i in self.level..end {
+            // The frontier's lists are scattered over the graph: each costs a miss for
+            // its offset and one for its targets. Asked for a few vertices ahead (the
+            // offset first, the targets once that offset has had time to arrive), they
+            // overlap instead of coming one after another.
+            if let Some(&ahead) = self.reached.get(i + OFFSET_PREFETCH_DISTANCE) {
+                prefetch(off, ahead as usize);
+            }
+            if let Some(&ahead) = self.reached.get(i + LIST_PREFETCH_DISTANCE) {
+                if let Some(&at) = off.get(ahead as usize) {
+                    prefetch(tgt, at as usize);
+                }
+            }
+            let u = self.reached[i];
+            for &v in &tgt[off[u as usize] as usize..off[u as usize + 1] as usize] {
+                let (word, bit) = ((v >> 6) as usize, 1u64 << (v & 63));
+                if self.seen[word] & bit != 0 || !keep(v as usize) {
+                    continue;
+                }
+                self.seen[word] |= bit;
+                self.parent[v as usize] = u;
+                self.reached.push(v);
+                if other.seen[word] & bit != 0 {
+                    return Some(v);
+                }
+            }
+        }
+        self.level = end;
+        None
+    }
+
+    /// Forgets the query: clears the bits it set (the whole array at once when it
+    /// reached more vertices than the array has words).
+    fn clear(&mut self) {
+        if self.reached.len() >= self.seen.len() {
+            self.seen.fill(0);
+        } else {
+            for &v in &self.reached {
+                self.seen[(v >> 6) as usize] = 0;
+            }
+        }
+        self.reached.clear();
+        self.level = 0;
+        self.depth = 0;
+    }
+
+    #[cfg(test)]
+    fn is_clear(&self) -> bool {
+        self.seen.iter().all(|&w| w == 0) && self.reached.is_empty()
+    }
 }
 
 /// Plans on one graph, reusing its scratch memory across queries.
 ///
-/// The scratch is two arrays of n small records (12 bytes each) plus frontier buffers,
-/// allocated once. Each query takes a new generation number; a mark is valid only if
-/// it carries the current one, so no query clears anything (except once every 2^32 - 1
-/// queries, when the generation wraps around).
+/// The search's scratch ([`Side`] for each direction: a bit and a parent per vertex,
+/// and the list of vertices reached) is allocated once; a query clears only what it
+/// touched.
 pub struct Searcher<'g> {
     graph: &'g Graph,
-    generation: u32,
-    fwd: Vec<Mark>,
-    bwd: Vec<Mark>,
-    fwd_frontier: Vec<u32>,
-    bwd_frontier: Vec<u32>,
-    next: Vec<u32>,
+    fwd: Side,
+    bwd: Side,
     /// For reading a plan's meeting off the labels (empty for a file without them).
     marks: HubMarks,
     use_labels: bool,
@@ -144,12 +241,8 @@ impl<'g> Searcher<'g> {
         let n = graph.len();
         Searcher {
             graph,
-            generation: 0,
-            fwd: vec![Mark::default(); n],
-            bwd: vec![Mark::default(); n],
-            fwd_frontier: Vec::new(),
-            bwd_frontier: Vec::new(),
-            next: Vec::new(),
+            fwd: Side::new(n),
+            bwd: Side::new(n),
             marks: HubMarks::new(if graph.has_labels() { n } else { 0 }),
             use_labels: true,
         }
@@ -172,20 +265,10 @@ impl<'g> Searcher<'g> {
         self.graph
     }
 
-    fn next_generation(&mut self) -> u32 {
-        if self.generation == u32::MAX {
-            // Stamps from 2^32 - 1 queries ago would look current again: start afresh.
-            self.fwd.fill(Mark::default());
-            self.bwd.fill(Mark::default());
-            self.generation = 0;
-        }
-        self.generation += 1;
-        self.generation
-    }
-
+    /// Whether the search's scratch is as a new searcher's (nothing left from a query).
     #[cfg(test)]
-    pub(crate) fn set_generation(&mut self, g: u32) {
-        self.generation = g;
+    pub(crate) fn scratch_is_clear(&self) -> bool {
+        self.fwd.is_clear() && self.bwd.is_clear()
     }
 
     /// Whether a plan from `from` to `to` can exist, decided by the reachability index
@@ -342,106 +425,63 @@ impl<'g> Searcher<'g> {
     /// The search is confined to SCCs with ids between `scc(from)` and `scc(to)`: SCC ids
     /// never decrease along an edge, so no vertex outside that range lies on a plan.
     fn bidirectional(&mut self, from: u32, to: u32, limit: u32) -> Result<Plan, PlanError> {
+        let found = self.search_both(from, to, limit);
+        let plan = found.map(|meet| self.reconstruct(from, to, meet));
+        self.fwd.clear();
+        self.bwd.clear();
+        plan
+    }
+
+    /// The search of [`Searcher::bidirectional`]: the vertex where the two sides met.
+    fn search_both(&mut self, from: u32, to: u32, limit: u32) -> Result<u32, PlanError> {
         let g = self.graph;
-        let (fo, ft) = (g.fwd_offsets(), g.fwd_targets());
-        let (ro, rt) = (g.rev_offsets(), g.rev_targets());
         let scc = g.scc_ids();
         let (lo, hi) = (scc[from as usize], scc[to as usize]);
-        let gen = self.next_generation();
-
-        self.fwd[from as usize] = Mark {
-            stamp: gen,
-            dist: 0,
-            parent: from,
-        };
-        self.bwd[to as usize] = Mark {
-            stamp: gen,
-            dist: 0,
-            parent: to,
-        };
-        self.fwd_frontier.clear();
-        self.fwd_frontier.push(from);
-        self.bwd_frontier.clear();
-        self.bwd_frontier.push(to);
-        let (mut df, mut db) = (0u32, 0u32);
-
+        self.fwd.start(from);
+        self.bwd.start(to);
         loop {
-            if self.fwd_frontier.is_empty() || self.bwd_frontier.is_empty() {
+            if self.fwd.frontier_len() == 0 || self.bwd.frontier_len() == 0 {
                 return Err(Unreachable::NotReachable.into());
             }
-            if df + db >= limit {
+            if self.fwd.depth + self.bwd.depth >= limit {
                 return Err(PlanError::StepLimit {
                     limit,
                     needed: None,
                 });
             }
-            let forward = self.fwd_frontier.len() <= self.bwd_frontier.len();
-            self.next.clear();
-            if forward {
-                let d = df + 1;
-                for &u in &self.fwd_frontier {
-                    for &v in &ft[fo[u as usize] as usize..fo[u as usize + 1] as usize] {
-                        let vi = v as usize;
-                        if scc[vi] > hi || self.fwd[vi].stamp == gen {
-                            continue;
-                        }
-                        self.fwd[vi] = Mark {
-                            stamp: gen,
-                            dist: d,
-                            parent: u,
-                        };
-                        let other = self.bwd[vi];
-                        if other.stamp == gen {
-                            return Ok(self.reconstruct(from, to, v, d + other.dist));
-                        }
-                        self.next.push(v);
-                    }
-                }
-                df = d;
-                std::mem::swap(&mut self.fwd_frontier, &mut self.next);
+            let met = if self.fwd.frontier_len() <= self.bwd.frontier_len() {
+                let keep = |v: usize| scc[v] <= hi;
+                self.fwd
+                    .expand(&self.bwd, g.fwd_offsets(), g.fwd_targets(), keep)
             } else {
-                let d = db + 1;
-                for &u in &self.bwd_frontier {
-                    for &v in &rt[ro[u as usize] as usize..ro[u as usize + 1] as usize] {
-                        let vi = v as usize;
-                        if scc[vi] < lo || self.bwd[vi].stamp == gen {
-                            continue;
-                        }
-                        self.bwd[vi] = Mark {
-                            stamp: gen,
-                            dist: d,
-                            parent: u,
-                        };
-                        let other = self.fwd[vi];
-                        if other.stamp == gen {
-                            return Ok(self.reconstruct(from, to, v, d + other.dist));
-                        }
-                        self.next.push(v);
-                    }
-                }
-                db = d;
-                std::mem::swap(&mut self.bwd_frontier, &mut self.next);
+                let keep = |v: usize| scc[v] >= lo;
+                self.bwd
+                    .expand(&self.fwd, g.rev_offsets(), g.rev_targets(), keep)
+            };
+            if let Some(v) = met {
+                return Ok(v);
             }
         }
     }
 
     /// Joins the forward parents (meet back to `from`) and the backward parents (meet on
     /// to `to`).
-    fn reconstruct(&self, from: u32, to: u32, meet: u32, steps: u32) -> Plan {
-        let mut path = Vec::with_capacity(steps as usize + 1);
+    fn reconstruct(&self, from: u32, to: u32, meet: u32) -> Plan {
+        let steps = (self.fwd.depth + self.bwd.depth) as usize;
+        let mut path = Vec::with_capacity(steps + 1);
         let mut v = meet;
         path.push(v);
         while v != from {
-            v = self.fwd[v as usize].parent;
+            v = self.fwd.parent[v as usize];
             path.push(v);
         }
         path.reverse();
         let mut v = meet;
         while v != to {
-            v = self.bwd[v as usize].parent;
+            v = self.bwd.parent[v as usize];
             path.push(v);
         }
-        debug_assert_eq!(path.len(), steps as usize + 1);
+        debug_assert_eq!(path.len(), steps + 1);
         Plan { path }
     }
 
@@ -617,6 +657,7 @@ mod tests {
             for to in 0..n {
                 let reference = plan_bfs_reference(g, from, to);
                 let got = s.plan(from, to, None);
+                assert!(s.scratch_is_clear(), "{from} -> {to}");
                 match (&reference, &got) {
                     (Some(r), Ok(p)) => {
                         assert_eq!(p.steps(), r.len() - 1, "{from} -> {to}");
@@ -818,25 +859,56 @@ mod tests {
     }
 
     #[test]
-    fn many_queries_on_one_searcher_across_generation_wraparound() {
+    fn every_search_leaves_its_scratch_clear() {
+        // Queries in every order on one searcher, with and without limits: each must
+        // leave no vertex marked, whatever way it ended, or a later one would meet on a
+        // stale mark.
         let (configs, edges) = random_graph(11, 45, 2, 4, 0.15, 0.04);
         let g = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
         let mut s = Searcher::new(&g);
-        // The generation is the search's: labels never touch it.
         s.set_use_labels(false);
-        check_all_pairs(&g, &mut s);
-        // Stale stamps everywhere, then a wrap: answers must not change.
-        s.set_generation(u32::MAX - 5);
-        for round in 0..3 {
+        for round in 0..3u32 {
             for from in 0..45 {
                 for to in (0..45).rev() {
                     let want = plan_bfs_reference(&g, from, to).map(|p| p.len() - 1);
                     let got = s.plan(from, to, None).ok().map(|p| p.steps());
                     assert_eq!(got, want, "round {round}: {from} -> {to}");
+                    assert!(s.scratch_is_clear(), "{from} -> {to}");
+                    let _ = s.plan(from, to, Some(round));
+                    assert!(s.scratch_is_clear(), "{from} -> {to} within {round}");
                 }
             }
         }
-        assert!(s.generation < 10_000, "the generation wrapped around");
+        // A long chain: short queries reach a few vertices of many words (cleared word by
+        // word), long ones most of them (cleared whole).
+        let (mut configs, _) = random_graph(4, 1000, 1, 1, 0.0, 0.0);
+        configs.iter_mut().for_each(|c| c.base_face = 0);
+        let mut edges: Vec<(u32, u32)> = (0..999).flat_map(|i| [(i, i + 1), (i + 1, i)]).collect();
+        edges.sort_unstable();
+        // (Distances beyond what a label entry holds: no labels.)
+        let g = graph_with(&configs, &edges, DEFAULT_CLOSURE_BUDGET, 0);
+        let mut s = Searcher::new(&g);
+        for (from, to) in [
+            (500, 503),
+            (0, 999),
+            (70, 64),
+            (999, 0),
+            (130, 131),
+            (3, 900),
+        ] {
+            let p = s.plan(from, to, None).expect("a chain both ways");
+            assert_eq!(p.steps(), from.abs_diff(to) as usize);
+            assert!(s.scratch_is_clear(), "{from} -> {to}");
+            assert_eq!(
+                s.plan(from, to, Some(1)).map(|p| p.steps()),
+                if from.abs_diff(to) <= 1 {
+                    Ok(1)
+                } else {
+                    Err(too_long(&s, 1, 0))
+                }
+            );
+            assert!(s.scratch_is_clear(), "{from} -> {to} within 1");
+        }
     }
 
     #[test]
