@@ -27,11 +27,12 @@ pub const BYTES_PER_EDGE: u64 = 16;
 pub const BASE_BYTES: u64 = 32 << 20;
 
 /// Bytes of peak memory the label build takes per byte of labels in the file, as a
-/// fraction (5/2): while it runs, every entry and its link sit in per-vertex lists (12
-/// bytes, and about a third more of slack, against the file's 8), which are freed as the
-/// file's arrays are filled. Measured: 12x12 grid, 2.46 GB of labels, 6.0 GiB peak; 8x8,
-/// 0.61 GB, 1.56 GiB (about 2.3 times the labels once the rest of the build is taken off).
-pub const LABEL_BUILD_BYTES_PER_BYTE: (u64, u64) = (5, 2);
+/// fraction (9/5): while it runs, every entry and its link sit in per-vertex lists (8
+/// bytes, as in the file, and about a third more of slack), which are freed as the file's
+/// arrays are filled. Measured: 12x12 grid, 2.46 GB of labels, 4.42 GiB peak; 8x8,
+/// 0.61 GB, 1.17 GiB (1.73 and 1.77 times the labels once the rest of the build is taken
+/// off; docs/performance.md).
+pub const LABEL_BUILD_BYTES_PER_BYTE: (u64, u64) = (9, 5);
 
 /// What a build is expected to take.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]

@@ -110,6 +110,62 @@ pub enum LabelsSkipped {
     /// A shortest plan longer than an entry can store.
     #[error("a shortest plan is longer than {MAX_DIST} steps, more than a label entry holds")]
     TooFar,
+    /// A configuration with more neighbours than the build's links can name next to a
+    /// list position ([`LinkCode`]).
+    #[error(
+        "a configuration has {degree} neighbours one way, more than the {limit} a label \
+         link can name on a graph of {n} configurations"
+    )]
+    TooManyNeighbours {
+        /// The largest number of successors or predecessors.
+        degree: u64,
+        /// The most the links can name.
+        limit: u64,
+        /// Number of configurations.
+        n: u64,
+    },
+}
+
+/// How the build holds an entry's link while the lists grow: in one `u32`, the parent's
+/// place among the vertex's neighbours (high bits) and the position of the parent's entry
+/// for the same hub within the parent's list (low bits), instead of the parent's id and
+/// that position side by side (8 bytes). The file's global link is made from it when the
+/// lists are laid out, where the vertex's neighbour list is read in order anyway. This is
+/// what keeps a build's peak near the file's size (`docs/performance.md`, "Building the
+/// default graph").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct LinkCode {
+    /// Bits of the position: enough for any list (a list has at most one entry a vertex).
+    position_bits: u32,
+}
+
+impl LinkCode {
+    /// The code for `n` vertices whose neighbour lists (either way) are at most
+    /// `max_degree` long; `Err` if the two do not fit in 32 bits.
+    pub(crate) fn new(n: usize, max_degree: usize) -> Result<LinkCode, LabelsSkipped> {
+        let position_bits = (usize::BITS - n.saturating_sub(1).leading_zeros()).max(1);
+        let limit = 1u64 << (32 - position_bits.min(32));
+        if position_bits > 31 || max_degree as u64 > limit {
+            return Err(LabelsSkipped::TooManyNeighbours {
+                degree: max_degree as u64,
+                limit: if position_bits > 31 { 0 } else { limit },
+                n: n as u64,
+            });
+        }
+        Ok(LinkCode { position_bits })
+    }
+
+    fn encode(self, neighbour: usize, position: u32) -> u32 {
+        (neighbour as u32) << self.position_bits | position
+    }
+
+    /// `(neighbour index, position)`.
+    fn decode(self, link: u32) -> (usize, u32) {
+        (
+            (link >> self.position_bits) as usize,
+            link & ((1u32 << self.position_bits) - 1),
+        )
+    }
 }
 
 /// One direction of a CSR adjacency.
@@ -185,12 +241,18 @@ pub(crate) fn build(
     let scratch: Vec<Mutex<Scratch>> = (0..rayon::current_num_threads().max(1))
         .map(|_| Mutex::new(Scratch::new(n)))
         .collect();
+    let max_degree = (0..n)
+        .map(|v| fwd.list(v).len().max(rev.list(v).len()))
+        .max()
+        .unwrap_or(0);
+    let code = LinkCode::new(n, max_degree)?;
     let mut out_labels: Vec<Vec<u32>> = vec![Vec::new(); n];
     let mut in_labels: Vec<Vec<u32>> = vec![Vec::new(); n];
-    // Per entry: the parent vertex, and (high half) the index of the parent's entry for the
-    // same hub within the parent's list, made global when the lists are laid out.
-    let mut out_parents: Vec<Vec<u64>> = vec![Vec::new(); n];
-    let mut in_parents: Vec<Vec<u64>> = vec![Vec::new(); n];
+    // Per entry its link ([`LinkCode`]), made global when the lists are laid out. The
+    // parent of an in-label entry (forward search) is a predecessor, of an out-label
+    // entry a successor.
+    let mut out_parents: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut in_parents: Vec<Vec<u32>> = vec![Vec::new(); n];
     // The merge of a batch's hits into the lists runs on every thread, each on its own
     // range of vertices; more ranges than threads, so that a thread that finishes early
     // takes another.
@@ -228,10 +290,25 @@ pub(crate) fn build(
             .sum::<u64>();
         used.store(total, Ordering::Relaxed);
         // Forward hits go to in-labels, backward ones to out-labels (see the searches).
-        let fwd: Vec<&[Hit]> = hits.iter().map(|(f, _)| f.as_slice()).collect();
-        let bwd: Vec<&[Hit]> = hits.iter().map(|(_, b)| b.as_slice()).collect();
-        merge(&fwd, start, &mut in_labels, &mut in_parents, merge_chunk);
-        merge(&bwd, start, &mut out_labels, &mut out_parents, merge_chunk);
+        let (fwd_hits, bwd_hits) = (fwd_hits_of(&hits), bwd_hits_of(&hits));
+        merge(
+            &fwd_hits,
+            start,
+            &mut in_labels,
+            &mut in_parents,
+            rev,
+            code,
+            merge_chunk,
+        );
+        merge(
+            &bwd_hits,
+            start,
+            &mut out_labels,
+            &mut out_parents,
+            fwd,
+            code,
+            merge_chunk,
+        );
         if total > max_entries {
             return Err(LabelsSkipped::OverBudget {
                 budget_bytes,
@@ -245,15 +322,25 @@ pub(crate) fn build(
     }
 
     let labels = flatten(
-        [(out_labels, out_parents), (in_labels, in_parents)],
+        [(out_labels, out_parents, fwd), (in_labels, in_parents, rev)],
+        code,
         total as usize,
     );
     Ok(labels)
 }
 
+fn fwd_hits_of(hits: &[(Vec<Hit>, Vec<Hit>)]) -> Vec<&[Hit]> {
+    hits.iter().map(|(f, _)| f.as_slice()).collect()
+}
+
+fn bwd_hits_of(hits: &[(Vec<Hit>, Vec<Hit>)]) -> Vec<&[Hit]> {
+    hits.iter().map(|(_, b)| b.as_slice()).collect()
+}
+
 /// Appends the hits of one direction of a batch of hubs (`hits[i]` those of rank
-/// `first + i`) to the lists, in rank order, and beside each entry its link (the parent's
-/// entry within the parent's list, high half; the parent).
+/// `first + i`) to the lists, in rank order, and beside each entry its link ([`LinkCode`]:
+/// the parent's place in `parents_of`, the vertex's list of neighbours the parent is
+/// among, and the position of the parent's entry within the parent's list).
 ///
 /// In parallel over ranges of `chunk` vertices, in two passes: the entries first,
 /// noting where each hit's entry landed, then the links, which need where the parent's
@@ -264,7 +351,9 @@ fn merge(
     hits: &[&[Hit]],
     first: usize,
     lists: &mut [Vec<u32>],
-    parents: &mut [Vec<u64>],
+    parents: &mut [Vec<u32>],
+    parents_of: Adjacency,
+    code: LinkCode,
     chunk: usize,
 ) {
     use std::sync::atomic::AtomicU32;
@@ -298,29 +387,51 @@ fn merge(
         .for_each(|(c, parents)| {
             let range = c * chunk..c * chunk + parents.len();
             for (hits, landed) in hits.iter().zip(&landed) {
-                for &(packed, parent_hit) in hits.iter() {
+                for (k, &(packed, parent_hit)) in hits.iter().enumerate() {
+                    // The neighbour lists the links are found in, asked for ahead (the
+                    // offset first, then the list) as the searches' lists are.
+                    if let Some(&(ahead, _)) = hits.get(k + 2 * LIST_PREFETCH_DISTANCE) {
+                        if range.contains(&vertex(ahead)) {
+                            prefetch(parents_of.off, vertex(ahead));
+                        }
+                    }
+                    if let Some(&(ahead, _)) = hits.get(k + LIST_PREFETCH_DISTANCE) {
+                        let w = vertex(ahead);
+                        if range.contains(&w) {
+                            if let Some(&at) = parents_of.off.get(w) {
+                                prefetch(parents_of.tgt, at as usize);
+                            }
+                        }
+                    }
                     let v = vertex(packed);
                     if range.contains(&v) {
                         let p = parent_hit as usize;
                         let at = landed[p].load(Ordering::Relaxed);
-                        let parent = vertex(hits[p].0) as u64;
-                        parents[v - range.start].push(u64::from(at) << 32 | parent);
+                        let parent = vertex(hits[p].0) as u32;
+                        // The search reached `v` along an edge from `parent`, so it is
+                        // among `v`'s neighbours; a root is its own parent, which its
+                        // distance of 0 tells when the lists are laid out.
+                        let place = parents_of
+                            .list(v)
+                            .iter()
+                            .position(|&u| u == parent)
+                            .unwrap_or(0);
+                        parents[v - range.start].push(code.encode(place, at));
                     }
                 }
             }
         });
 }
 
-/// One direction's lists as the build holds them: every vertex's entries, and beside
-/// them their links (the parent's entry within the parent's list, high half; the parent).
-type Direction = (Vec<Vec<u32>>, Vec<Vec<u64>>);
+/// One direction's lists as the build holds them: every vertex's entries, beside them
+/// their links ([`LinkCode`]), and the adjacency the links' parents are found in.
+type Direction<'a> = (Vec<Vec<u32>>, Vec<Vec<u32>>, Adjacency<'a>);
 
 /// Lays the per-vertex lists (out-lists, then in-lists, each with its links) out as the
-/// three arrays of [`Labels`], turning each link (the parent's entry within the parent's
-/// list, and the parent) into the parent's global entry index. The lists are consumed as
-/// they are copied and their memory given back as it goes, so that the build's peak is
-/// the lists' size, not the lists' plus the arrays'.
-fn flatten(directions: [Direction; 2], total: usize) -> Labels {
+/// three arrays of [`Labels`], turning each link into the parent's global entry index.
+/// The lists are consumed as they are copied and their memory given back as it goes, so
+/// that the build's peak is the lists' size, not the lists' plus the arrays'.
+fn flatten(directions: [Direction; 2], code: LinkCode, total: usize) -> Labels {
     let n = directions[0].0.len();
     let mut labels = Labels {
         offsets: Vec::with_capacity(2 * n + 1),
@@ -328,20 +439,29 @@ fn flatten(directions: [Direction; 2], total: usize) -> Labels {
         parents: Vec::with_capacity(total),
     };
     labels.offsets.push(0);
-    for list in directions.iter().flat_map(|(lists, _)| lists) {
+    for list in directions.iter().flat_map(|(lists, _, _)| lists) {
         labels
             .offsets
             .push(labels.offsets[labels.offsets.len() - 1] + list.len() as u64);
     }
     let mut since_trim = 0usize;
-    for (base, (lists, links)) in [0, n].into_iter().zip(directions) {
-        for (list, links) in lists.into_iter().zip(links) {
+    for (base, (lists, links, parents_of)) in [0, n].into_iter().zip(directions) {
+        for (v, (list, links)) in lists.into_iter().zip(links).enumerate() {
             labels.entries.extend_from_slice(&list);
-            labels.parents.extend(links.iter().map(|&link| {
-                let (parent, at) = (link as u32, link >> 32);
-                // Below the entry budget, itself at most u32::MAX.
-                (labels.offsets[base + parent as usize] + at) as u32
-            }));
+            let neighbours = parents_of.list(v);
+            labels
+                .parents
+                .extend(list.iter().zip(&links).map(|(&entry, &link)| {
+                    let (place, at) = code.decode(link);
+                    // A hub's own entry (distance 0) links to itself; every other entry's
+                    // parent is a neighbour.
+                    let parent = match neighbours.get(place) {
+                        Some(&p) if dist_of(entry) > 0 => p as usize,
+                        _ => v,
+                    };
+                    // Below the entry budget, itself at most u32::MAX.
+                    (labels.offsets[base + parent] + u64::from(at)) as u32
+                }));
             since_trim += list.len();
             drop((list, links));
             if since_trim >= TRIM_EVERY {
@@ -1175,6 +1295,42 @@ mod tests {
             let mut marks = HubMarks::new(64);
             proptest::prop_assert_eq!(view.meet_marked(view.lists(0, 0), &mut marks), reference);
         }
+    }
+
+    #[test]
+    fn links_hold_every_neighbour_and_position_or_are_refused() {
+        for n in [
+            1usize,
+            2,
+            3,
+            200,
+            1 << 16,
+            (1 << 16) + 1,
+            2_237_568,
+            MAX_CONFIGS,
+        ] {
+            let bits = (usize::BITS - (n - 1).leading_zeros()).max(1);
+            let limit = 1usize << (32 - bits);
+            let code = LinkCode::new(n, limit).expect("as many neighbours as the bits name");
+            for (place, at) in [
+                (0, 0),
+                (limit - 1, 0),
+                (0, n as u32 - 1),
+                (limit - 1, n as u32 - 1),
+            ] {
+                assert_eq!(code.decode(code.encode(place, at)), (place, at), "n = {n}");
+            }
+            assert_eq!(
+                LinkCode::new(n, limit + 1),
+                Err(LabelsSkipped::TooManyNeighbours {
+                    degree: limit as u64 + 1,
+                    limit: limit as u64,
+                    n: n as u64
+                })
+            );
+        }
+        // The graphs of 20x20 grippers: 2.2 M configurations, at most 135 neighbours.
+        assert!(LinkCode::new(2_237_568, 1024).is_ok());
     }
 
     #[test]
