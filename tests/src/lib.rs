@@ -54,6 +54,25 @@ pub fn unique_service(prefix: &str, tag: &str) -> String {
     format!("{prefix}/{tag}/{}-{nanos}", std::process::id())
 }
 
+/// The service a command line starts a planner server on: the `--service` of `planner
+/// serve` or `planner demo` (`args` without the program), `None` for any other.
+pub fn served_service<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Option<String> {
+    let args: Vec<&std::ffi::OsStr> = args.iter().map(AsRef::as_ref).collect();
+    if !matches!(args.first()?.to_str()?, "serve" | "demo") {
+        return None;
+    }
+    let at = args.iter().position(|a| *a == "--service")?;
+    Some(args.get(at + 1)?.to_str()?.to_string())
+}
+
+/// Removes the doorbell file a server of `service` keeps in /dev/shm. The tests stop their
+/// servers with SIGKILL, which leaves it behind (by design: for the next server of the
+/// service); every test's service is unique, so without this each run would leave a few
+/// dozen.
+pub fn remove_doorbell(service: &str) {
+    let _ = std::fs::remove_file(planner_server::doorbell::path_of(service));
+}
+
 /// The end-to-end tests run one at a time, whatever module they are in: they start
 /// servers that spin, simulators and builds on two shared cores, and measure timeouts.
 /// Every test takes this guard first (a test that panicked does not poison it).

@@ -29,10 +29,12 @@ use serde_json::Value;
 // Harness
 // ---------------------------------------------------------------------------------------
 
-/// A child process, killed (SIGKILL) and reaped when dropped.
+/// A child process, killed (SIGKILL) and reaped when dropped; a planner server's doorbell
+/// is removed after it.
 pub(crate) struct Proc {
     pub(crate) child: Option<Child>,
     pub(crate) stderr_path: PathBuf,
+    served: Option<String>,
 }
 
 impl Proc {
@@ -49,6 +51,7 @@ impl Proc {
         Proc {
             child: Some(child),
             stderr_path,
+            served: e2e_tests::served_service(args),
         }
     }
 
@@ -99,6 +102,9 @@ impl Drop for Proc {
         if let Some(mut c) = self.child.take() {
             let _ = c.kill();
             let _ = c.wait();
+        }
+        if let Some(service) = &self.served {
+            e2e_tests::remove_doorbell(service);
         }
     }
 }

@@ -31,13 +31,15 @@ fn bridge() -> PathBuf {
     workspace_bin("gripper-bridge", "GRIPPER_BRIDGE_BIN")
 }
 
-/// A server process, killed and reaped when dropped (also when a test panics).
-struct Server(Child);
+/// A server process and its service, killed and reaped when dropped (also when a test
+/// panics), and its doorbell removed.
+struct Server(Child, String);
 
 impl Drop for Server {
     fn drop(&mut self) {
         let _ = self.0.kill();
         let _ = self.0.wait();
+        e2e_tests::remove_doorbell(&self.1);
     }
 }
 
@@ -50,7 +52,7 @@ fn start_server(graph: &Path, service: &str) -> Server {
         .stderr(Stdio::null())
         .spawn()
         .expect("spawn planner serve");
-    let mut server = Server(child);
+    let mut server = Server(child, service.to_string());
     let start = Instant::now();
     loop {
         if let Ok(mut c) = PlannerClient::connect(service, Duration::from_millis(200)) {

@@ -26,6 +26,7 @@ const DEMO_TIMEOUT: Duration = Duration::from_secs(240);
 /// stage starting), its stderr is collected; killed and reaped if the test panics.
 struct Demo {
     child: Option<Child>,
+    service: String,
     lines: mpsc::Receiver<String>,
     seen: Vec<String>,
     stderr: std::thread::JoinHandle<String>,
@@ -62,6 +63,7 @@ impl Demo {
         });
         Demo {
             child: Some(child),
+            service: service.to_string(),
             lines,
             seen: Vec::new(),
             stderr,
@@ -132,6 +134,7 @@ impl Drop for Demo {
             let _ = c.kill();
             let _ = c.wait();
         }
+        e2e_tests::remove_doorbell(&self.service);
     }
 }
 

@@ -31,10 +31,13 @@ use e2e_tests::serial;
 // Harness
 // ---------------------------------------------------------------------------------------
 
-/// A child process that is killed (SIGKILL) and reaped when dropped.
+/// A child process that is killed (SIGKILL) and reaped when dropped; a planner server's
+/// doorbell is removed after it (not on an explicit [`Proc::kill9`]: a test may start the
+/// next server of the service on it).
 pub(crate) struct Proc {
     child: Option<Child>,
     stderr_path: PathBuf,
+    served: Option<String>,
 }
 
 impl Proc {
@@ -81,6 +84,9 @@ impl Proc {
 impl Drop for Proc {
     fn drop(&mut self) {
         self.kill9();
+        if let Some(service) = &self.served {
+            e2e_tests::remove_doorbell(service);
+        }
     }
 }
 
@@ -97,6 +103,7 @@ fn spawn(args: &[&str], dir: &Path, tag: &str) -> Proc {
     Proc {
         child: Some(child),
         stderr_path,
+        served: e2e_tests::served_service(args),
     }
 }
 
