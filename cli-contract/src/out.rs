@@ -18,7 +18,7 @@ pub fn line(args: fmt::Arguments<'_>) {
     }
 }
 
-/// Writes a line to standard output ([`line`]), like `println!`.
+/// Writes a line to standard output ([`line()`]), like `println!`.
 #[macro_export]
 macro_rules! outln {
     () => { $crate::out::line(format_args!("")) };

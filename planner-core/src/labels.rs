@@ -28,7 +28,7 @@
 //! forwards to the hub and from `t` backwards to it, one load a step. The vertex an entry
 //! belongs to is not stored: lists are laid out in vertex order, so it is the list whose
 //! range holds the index, found through a table of the list at every 64th entry
-//! ([`OwnerTable`], built when the labels are opened) and a search among the one or two
+//! (`OwnerTable`, built when the labels are opened) and a search among the one or two
 //! lists that block spans — off the chain of loads the walk waits for.
 //!
 //! **Encoding.** An entry is one `u32`, `rank << 8 | dist`: ranks below 2^24, distances
@@ -111,7 +111,7 @@ pub enum LabelsSkipped {
     #[error("a shortest plan is longer than {MAX_DIST} steps, more than a label entry holds")]
     TooFar,
     /// A configuration with more neighbours than the build's links can name next to a
-    /// list position ([`LinkCode`]).
+    /// list position (`LinkCode`; `docs/decisions.md`, "Distance labels").
     #[error(
         "a configuration has {degree} neighbours one way, more than the {limit} a label \
          link can name on a graph of {n} configurations"

@@ -223,7 +223,7 @@ impl Side {
 
 /// Plans on one graph, reusing its scratch memory across queries.
 ///
-/// The search's scratch ([`Side`] for each direction: a bit and a parent per vertex,
+/// The search's scratch (`Side` for each direction: a bit and a parent per vertex,
 /// and the list of vertices reached) is allocated once; a query clears only what it
 /// touched.
 pub struct Searcher<'g> {

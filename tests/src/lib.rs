@@ -106,7 +106,7 @@ pub struct DefaultGraph {
 /// The default graph, built at most once per test binary and cached across runs.
 ///
 /// The file lives at `target/<profile>/e2e-cache/default-<key>.graph`, where `key` is an
-/// xxh3 hash of the `planner` binary's bytes, the build arguments and [`CACHE_FORMAT`]:
+/// xxh3 hash of the `planner` binary's bytes, the build arguments and `CACHE_FORMAT`:
 /// a rebuilt binary (another graph code, another file format) gets a new key and so a
 /// new file. A miss runs `planner build` into a file of its own (named by process and
 /// time), checks it, and renames it into place: the rename is atomic, so a concurrent
