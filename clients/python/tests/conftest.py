@@ -73,6 +73,22 @@ class Server:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
+        # A server stopped while clients of its service remain keeps its doorbell for the
+        # next server (planner-server's doorbell module); a test's service has no next
+        # one, so the file would stay in /dev/shm after every run.
+        try:
+            os.remove(doorbell_path(self.service))
+        except FileNotFoundError:
+            pass
+
+
+def doorbell_path(service: str) -> str:
+    """The file of ``service``'s doorbell: FNV-1a (64 bits) of its name, as the server
+    names it."""
+    h = 0xCBF29CE484222325
+    for b in service.encode():
+        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return f"/dev/shm/planner-doorbell-{h:016x}"
 
 
 def unique(tag: str) -> str:
