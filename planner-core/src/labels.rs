@@ -290,7 +290,8 @@ pub(crate) fn build(
             .sum::<u64>();
         used.store(total, Ordering::Relaxed);
         // Forward hits go to in-labels, backward ones to out-labels (see the searches).
-        let (fwd_hits, bwd_hits) = (fwd_hits_of(&hits), bwd_hits_of(&hits));
+        let fwd_hits: Vec<&[Hit]> = hits.iter().map(|(f, _)| f.as_slice()).collect();
+        let bwd_hits: Vec<&[Hit]> = hits.iter().map(|(_, b)| b.as_slice()).collect();
         merge(
             &fwd_hits,
             start,
@@ -327,14 +328,6 @@ pub(crate) fn build(
         total as usize,
     );
     Ok(labels)
-}
-
-fn fwd_hits_of(hits: &[(Vec<Hit>, Vec<Hit>)]) -> Vec<&[Hit]> {
-    hits.iter().map(|(f, _)| f.as_slice()).collect()
-}
-
-fn bwd_hits_of(hits: &[(Vec<Hit>, Vec<Hit>)]) -> Vec<&[Hit]> {
-    hits.iter().map(|(_, b)| b.as_slice()).collect()
 }
 
 /// Appends the hits of one direction of a batch of hubs (`hits[i]` those of rank
