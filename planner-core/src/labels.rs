@@ -48,6 +48,7 @@
 //! and their merge order are fixed by rank, so the result does not depend on the number
 //! of threads: the same graph always gives the same bytes.
 
+use crate::label_estimate;
 use crate::prefetch::prefetch;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -65,6 +66,19 @@ pub const BYTES_PER_ENTRY: u64 = 8;
 
 /// Entries per block of the [`OwnerTable`].
 const OWNER_BLOCK: usize = 64;
+
+/// Configurations sampled for the first, rough estimate of the labels' size.
+const ESTIMATE_FIRST_SAMPLES: usize = 16;
+
+/// Configurations sampled for the estimate that may refuse the labels: on the 5x5, 8x8
+/// and 12x12 graphs, from 16% under to 1% over the labels built, over four seeds
+/// (docs/performance.md, "Building the default graph").
+const ESTIMATE_SAMPLES: usize = 128;
+
+/// How far the estimate may pass the budget before the labels are refused unbuilt: the
+/// estimate reads low (the build's batches add entries), so a refusal needs the sample
+/// to read high by more than this, which none of the samples tried here did.
+const ESTIMATE_MARGIN: f64 = 1.1;
 
 /// Largest batch of hubs searched in parallel.
 const MAX_BATCH: usize = 64;
@@ -107,6 +121,21 @@ pub enum LabelsSkipped {
         /// Number of configurations (and of hubs).
         n: u64,
     },
+    /// The labels' estimate, before any was built, passed the byte budget.
+    #[error(
+        "distance labels would take about {} (estimated from {sampled} sampled \
+         configurations), more than their budget of {}; none were built",
+        mib(*estimated_bytes),
+        mib(*budget_bytes)
+    )]
+    OverEstimate {
+        /// The estimate, in bytes.
+        estimated_bytes: u64,
+        /// The budget.
+        budget_bytes: u64,
+        /// Configurations the estimate sampled.
+        sampled: u64,
+    },
     /// A shortest plan longer than an entry can store.
     #[error("a shortest plan is longer than {MAX_DIST} steps, more than a label entry holds")]
     TooFar,
@@ -124,6 +153,28 @@ pub enum LabelsSkipped {
         /// Number of configurations.
         n: u64,
     },
+}
+
+/// `bytes` in MiB, as the `--label-budget-mib` flag counts them.
+fn mib(bytes: u64) -> String {
+    format!("{:.0} MiB", bytes as f64 / (1u64 << 20) as f64)
+}
+
+impl LabelsSkipped {
+    /// The budget, in MiB, that the labels would likely fit in, for a refusal by
+    /// estimate: the estimate with a quarter added (it has read up to a sixth low), rounded
+    /// up to 64 MiB.
+    pub fn budget_to_keep_mib(&self) -> Option<u64> {
+        match *self {
+            LabelsSkipped::OverEstimate {
+                estimated_bytes, ..
+            } => {
+                let mib = estimated_bytes as f64 * 1.25 / (1u64 << 20) as f64;
+                Some((mib / 64.0).ceil() as u64 * 64)
+            }
+            _ => None,
+        }
+    }
 }
 
 /// How the build holds an entry's link while the lists grow: in one `u32`, the parent's
@@ -176,11 +227,11 @@ pub(crate) struct Adjacency<'a> {
 }
 
 impl<'a> Adjacency<'a> {
-    fn list(&self, u: usize) -> &'a [u32] {
+    pub(crate) fn list(&self, u: usize) -> &'a [u32] {
         &self.tgt[self.off[u] as usize..self.off[u + 1] as usize]
     }
 
-    fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.off.len().saturating_sub(1)
     }
 }
@@ -232,6 +283,7 @@ pub(crate) fn build(
         rev,
         max_entries.min(ORDER_VISITS_PER_VERTEX * n as u64),
     );
+    refuse_by_estimate(fwd, rev, &order, budget_bytes)?;
     // Entries found so far, counted by the searches as they go: on a graph whose labels
     // cannot fit, the first hubs' searches are the big ones, and waiting for the end of a
     // batch to notice would spend most of the build on labels that will be dropped.
@@ -602,6 +654,45 @@ impl Scratch {
         }
         result.map(|()| hits)
     }
+}
+
+/// Refuses, before any hub's search, labels whose estimate ([`label_estimate`]) passes
+/// `budget_bytes` by more than the estimate's uncertainty. A few configurations are
+/// sampled first; only when those put the labels near the budget (from half to twice
+/// it, well within their error) is the full sample taken. So a graph whose labels
+/// plainly fit (the default) or plainly do not (a large grid on the default budget) pays
+/// a fraction of a second.
+fn refuse_by_estimate(
+    fwd: Adjacency,
+    rev: Adjacency,
+    order: &[u32],
+    budget_bytes: u64,
+) -> Result<(), LabelsSkipped> {
+    let bytes = |e: label_estimate::Estimate| e.entries * BYTES_PER_ENTRY as f64;
+    let budget = budget_bytes as f64;
+    let first = label_estimate::estimate(fwd, rev, order, ESTIMATE_FIRST_SAMPLES);
+    let estimate = if bytes(first) <= budget / 2.0 {
+        return Ok(());
+    } else if bytes(first) > budget * 2.0 {
+        first
+    } else {
+        let full = label_estimate::estimate(fwd, rev, order, ESTIMATE_SAMPLES);
+        if bytes(full) <= budget * ESTIMATE_MARGIN {
+            return Ok(());
+        }
+        full
+    };
+    Err(LabelsSkipped::OverEstimate {
+        estimated_bytes: bytes(estimate) as u64,
+        budget_bytes,
+        sampled: estimate.sampled as u64,
+    })
+}
+
+/// The hub order [`build`] uses when its budget does not limit the order's sampling.
+#[cfg(test)]
+pub(crate) fn hub_order_for_tests(fwd: Adjacency, rev: Adjacency) -> Vec<u32> {
+    hub_order(fwd, rev, ORDER_VISITS_PER_VERTEX * fwd.len() as u64)
 }
 
 /// Vertices by decreasing importance: the total size of the subtrees under them in
@@ -1356,6 +1447,39 @@ mod tests {
         assert!(matches!(
             g.build(bytes - 1),
             Err(LabelsSkipped::OverBudget { n: 200, .. })
+        ));
+    }
+
+    #[test]
+    fn labels_far_over_the_budget_are_refused_by_their_estimate_before_a_search() {
+        let edges = random_edges(9, 400, 0.02);
+        let g = TestGraph::new(400, &edges);
+        let full = g.build(u64::MAX).expect("labels");
+        let bytes = full.entries.len() as u64 * BYTES_PER_ENTRY;
+        let searched = std::cell::Cell::new(0u64);
+        let refused = build(g.fwd(), g.rev(), bytes / 4, &|k| {
+            searched.set(searched.get() + k)
+        });
+        let Err(
+            why @ LabelsSkipped::OverEstimate {
+                estimated_bytes, ..
+            },
+        ) = refused
+        else {
+            panic!("refused by the estimate: {refused:?}");
+        };
+        assert_eq!(searched.get(), 0, "no hub was searched");
+        let ratio = estimated_bytes as f64 / bytes as f64;
+        assert!(
+            (0.75..=1.1).contains(&ratio),
+            "estimate {estimated_bytes} of {bytes}"
+        );
+        // The budget it suggests holds the labels; a budget near the need is still tried.
+        let keep = why.budget_to_keep_mib().expect("a budget") << 20;
+        assert!(keep >= bytes, "{keep} < {bytes}");
+        assert!(matches!(
+            g.build(bytes * 95 / 100),
+            Err(LabelsSkipped::OverBudget { .. })
         ));
     }
 

@@ -38,6 +38,7 @@ pub mod graph_file;
 pub mod grasp;
 pub mod gripper;
 pub mod ics;
+mod label_estimate;
 pub mod labels;
 pub mod mesh;
 pub mod pipeline;

@@ -311,11 +311,17 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
             "distance labels         {:>10} {}   none: {why}; plans will be searched{}",
             0,
             ms(summary.label_millis as f64 / 1e3),
-            if matches!(why, LabelsSkipped::OverBudget { .. }) {
-                ", hundreds of times slower on a large grid (docs/performance.md): a larger \
-                 --label-budget-mib keeps them"
-            } else {
-                ""
+            match why {
+                LabelsSkipped::OverBudget { .. } =>
+                    ", hundreds of times slower on a large grid (docs/performance.md): a \
+                     larger --label-budget-mib keeps them"
+                        .to_string(),
+                LabelsSkipped::OverEstimate { .. } => format!(
+                    ", hundreds of times slower on a large grid (docs/performance.md): \
+                     --label-budget-mib {} would likely keep them",
+                    why.budget_to_keep_mib().unwrap_or(0)
+                ),
+                _ => String::new(),
             }
         ),
     }

@@ -76,6 +76,8 @@ fn labels_by_default_none_on_request_and_never_part_of_them() {
     assert_eq!(small["label_entries"].as_u64(), Some(0), "{small}");
     let why = small["labels_skipped"].as_str().expect("a reason");
     assert!(why.contains("budget"), "{why}");
+    // Far below the need, the labels are refused by their estimate, before any is built.
+    assert!(why.contains("estimated from"), "{why}");
     assert!(!Graph::open(&dir.path().join("small.graph"))
         .expect("open")
         .has_labels());
