@@ -8,12 +8,13 @@ use cli_contract::outln;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use planner_core::budget::{available_memory, human_bytes};
 use planner_core::graph_file::{
-    write_graph_with_progress, Graph, GraphData, WriteOptions, DEFAULT_LABEL_BUDGET,
+    write_graph_with_progress, Graph, GraphData, OpenOptions, WriteOptions, DEFAULT_LABEL_BUDGET,
 };
 use planner_core::grasp::Limits;
 use planner_core::labels::LabelsSkipped;
 use planner_core::mesh::Polyhedron;
 use planner_core::pipeline::{build_within, BuildLimits, EdgeMethod, Progress};
+use planner_core::search::Searcher;
 use planner_core::Gripper;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -204,20 +205,36 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
     let summary = write_graph_with_progress(&args.out, &data, &opts, &bars)
         .with_context(|| format!("writing {}", args.out.display()))?;
     let write_seconds = start.elapsed().as_secs_f64();
-    let s = built.stats();
+    // What the report needs of the build, so that its memory is given back before the
+    // file is read for the search's cost below.
+    let (stats, num_edges, edge_seconds, estimate) = (
+        built.stats().clone(),
+        built.edges.len(),
+        built.edge_seconds,
+        built.estimate,
+    );
+    drop(built);
+    let s = &stats;
+    // Without labels every plan is a search: what one costs on this very graph.
+    let search_plan = summary
+        .labels_skipped
+        .is_some()
+        .then(|| search_cost(&args.out))
+        .flatten();
     if args.json {
         let out = json!({
             "object": osrc, "gripper": gsrc, "method": method.name(),
             "base_faces": s.base_faces, "face_triples": s.face_triples, "layers": s.layers,
             "prototypes": s.prototypes, "below_plate": s.below_plate, "configurations": s.configurations,
-            "edges": built.edges.len(), "sccs": summary.num_sccs, "largest_scc": summary.largest_scc,
+            "edges": num_edges, "sccs": summary.num_sccs, "largest_scc": summary.largest_scc,
             "wccs": summary.num_wccs, "bytes": summary.bytes,
             "label_entries": summary.label_entries, "label_bytes": summary.label_bytes,
             "labels_skipped": summary.labels_skipped.as_ref().map(|w| w.to_string()),
+            "search_plan_us": search_plan.map(|d| d.as_secs_f64() * 1e6),
             "seconds": { "prototypes": s.prototype_seconds, "ics": s.ics_seconds, "shifts": s.shift_seconds,
-                         "edges": built.edge_seconds, "labels": summary.label_millis as f64 / 1e3,
+                         "edges": edge_seconds, "labels": summary.label_millis as f64 / 1e3,
                          "write": write_seconds },
-            "estimate": built.estimate,
+            "estimate": estimate,
             "out": args.out.display().to_string(),
         });
         cli_contract::out::json(out);
@@ -279,9 +296,9 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
     );
     outln!(
         "estimate                {:>10}   about {} edges, {} of memory (limit {})",
-        built.estimate.configurations,
-        built.estimate.edges,
-        human_bytes(built.estimate.bytes),
+        estimate.configurations,
+        estimate.edges,
+        human_bytes(estimate.bytes),
         limits.max_bytes.map_or("none".to_string(), human_bytes)
     );
     outln!(
@@ -292,8 +309,8 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
     outln!(
         "edges ({:<9})       {:>10} {}",
         method.name(),
-        built.edges.len(),
-        ms(built.edge_seconds)
+        num_edges,
+        ms(edge_seconds)
     );
     outln!(
         "components              {:>10}   strongly connected; largest {} configurations; {} weakly connected",
@@ -308,17 +325,19 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
             summary.label_bytes
         ),
         Some(why) => outln!(
-            "distance labels         {:>10} {}   none: {why}; plans will be searched{}",
+            "distance labels         {:>10} {}   none: {why}; plans will be searched{}{}",
             0,
             ms(summary.label_millis as f64 / 1e3),
+            search_plan.map_or(String::new(), |d| format!(
+                ": {} a plan here (the median of {SEARCH_SAMPLES} sampled pairs that have \
+                 one), where labels answer in microseconds",
+                human_duration(d)
+            )),
             match why {
                 LabelsSkipped::OverBudget { .. } =>
-                    ", hundreds of times slower on a large grid (docs/performance.md): a \
-                     larger --label-budget-mib keeps them"
-                        .to_string(),
+                    "; a larger --label-budget-mib keeps them".to_string(),
                 LabelsSkipped::OverEstimate { .. } => format!(
-                    ", hundreds of times slower on a large grid (docs/performance.md): \
-                     --label-budget-mib {} would likely keep them",
+                    "; --label-budget-mib {} would likely keep them",
                     why.budget_to_keep_mib().unwrap_or(0)
                 ),
                 _ => String::new(),
@@ -333,6 +352,64 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// Pairs with a plan that [`search_cost`] times.
+const SEARCH_SAMPLES: usize = 32;
+
+/// The median time of a plan by search on the graph file at `path`, over pairs drawn with
+/// a fixed seed among those that have a plan, each timed on its second run (the first
+/// brings the file's pages in). `None` when the file cannot be read back or no pair drawn
+/// has a plan.
+fn search_cost(path: &Path) -> Option<Duration> {
+    let opts = OpenOptions {
+        verify_checksums: false,
+        verify_consistency: false,
+    };
+    let graph = Graph::open_with(path, &opts).ok()?;
+    let n = graph.num_configs() as u64;
+    if n == 0 {
+        return None;
+    }
+    let mut searcher = Searcher::new(&graph);
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut draw = move || {
+        // xorshift64: any fixed, well-spread sequence will do.
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state % n) as u32
+    };
+    let mut times = Vec::with_capacity(SEARCH_SAMPLES);
+    // Most pairs of a large grid have no plan (the index refutes those at once); give up
+    // on a graph where almost none has one.
+    for _ in 0..SEARCH_SAMPLES * 1000 {
+        if times.len() == SEARCH_SAMPLES {
+            break;
+        }
+        let (a, b) = (draw(), draw());
+        if searcher.check_reachable(a, b).is_err() || searcher.plan(a, b, None).is_err() {
+            continue;
+        }
+        let t = Instant::now();
+        let planned = searcher.plan(a, b, None).is_ok();
+        let took = t.elapsed();
+        if planned {
+            times.push(took);
+        }
+    }
+    times.sort();
+    times.get(times.len() / 2).copied()
+}
+
+/// A duration as a plan's cost reads best: microseconds below a millisecond.
+fn human_duration(d: Duration) -> String {
+    let us = d.as_secs_f64() * 1e6;
+    if us < 1000.0 {
+        format!("{us:.0} µs")
+    } else {
+        format!("{:.1} ms", us / 1000.0)
+    }
 }
 
 /// Arguments of `planner export`.

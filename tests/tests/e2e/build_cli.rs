@@ -47,6 +47,10 @@ fn labels_by_default_none_on_request_and_never_part_of_them() {
     let entries = with["label_entries"].as_u64().expect("label_entries");
     assert!(entries > 0, "{with}");
     assert!(with["labels_skipped"].is_null(), "{with}");
+    assert!(
+        with["search_plan_us"].is_null(),
+        "labels answer plans: {with}"
+    );
     let g = Graph::open(&dir.path().join("with.graph")).expect("open");
     assert!(g.has_labels());
     assert_eq!(g.num_label_entries() as u64, entries);
@@ -59,6 +63,11 @@ fn labels_by_default_none_on_request_and_never_part_of_them() {
         assert_eq!(without["label_entries"].as_u64(), Some(0), "{without}");
         let why = without["labels_skipped"].as_str().expect("a reason");
         assert!(why.contains("not asked for"), "{why}");
+        // What a plan costs instead, timed on this graph.
+        let us = without["search_plan_us"]
+            .as_f64()
+            .expect("a plan's cost by search");
+        assert!(us > 0.0 && us < 1e6, "{without}");
         let g = Graph::open(&dir.path().join(name)).expect("open");
         assert!(!g.has_labels());
         // The same graph otherwise: the labels are only an index.
