@@ -357,10 +357,13 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
 /// Pairs with a plan that [`search_cost`] times.
 const SEARCH_SAMPLES: usize = 32;
 
+/// The longest [`search_cost`] looks for them (a 20x20 grid's 32 take about 1 s).
+const SEARCH_PROBE_TIME: Duration = Duration::from_secs(3);
+
 /// The median time of a plan by search on the graph file at `path`, over pairs drawn with
 /// a fixed seed among those that have a plan, each timed on its second run (the first
 /// brings the file's pages in). `None` when the file cannot be read back or no pair drawn
-/// has a plan.
+/// within the time allowed has a plan.
 fn search_cost(path: &Path) -> Option<Duration> {
     let opts = OpenOptions {
         verify_checksums: false,
@@ -381,10 +384,12 @@ fn search_cost(path: &Path) -> Option<Duration> {
         (state % n) as u32
     };
     let mut times = Vec::with_capacity(SEARCH_SAMPLES);
-    // Most pairs of a large grid have no plan (the index refutes those at once); give up
-    // on a graph where almost none has one.
+    // Most pairs of a large grid have no plan (the index refutes most of those at once,
+    // the search the rest); give up on a graph where almost none has one, and after
+    // `SEARCH_PROBE_TIME` whatever the graph.
+    let deadline = Instant::now() + SEARCH_PROBE_TIME;
     for _ in 0..SEARCH_SAMPLES * 1000 {
-        if times.len() == SEARCH_SAMPLES {
+        if times.len() == SEARCH_SAMPLES || Instant::now() > deadline {
             break;
         }
         let (a, b) = (draw(), draw());
