@@ -144,52 +144,7 @@ impl Scratch {
 mod tests {
     use super::*;
     use crate::labels;
-
-    fn random_graph(seed: u64, n: usize, p: f64) -> (Vec<u64>, Vec<u32>, Vec<u64>, Vec<u32>) {
-        use rand::{Rng, SeedableRng};
-        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-        let mut edges = Vec::new();
-        for a in 0..n as u32 {
-            for b in 0..n as u32 {
-                if a != b && rng.gen_bool(p) {
-                    edges.push((a, b));
-                }
-            }
-        }
-        let csr = |pairs: &[(u32, u32)]| {
-            let mut off = vec![0u64; n + 1];
-            for &(a, _) in pairs {
-                off[a as usize + 1] += 1;
-            }
-            for i in 0..n {
-                off[i + 1] += off[i];
-            }
-            let mut sorted = pairs.to_vec();
-            sorted.sort_unstable();
-            (off, sorted.iter().map(|&(_, b)| b).collect::<Vec<u32>>())
-        };
-        let (fo, ft) = csr(&edges);
-        let rev: Vec<(u32, u32)> = edges.iter().map(|&(a, b)| (b, a)).collect();
-        let (ro, rt) = csr(&rev);
-        (fo, ft, ro, rt)
-    }
-
-    /// All distances from `s` along `adj` by plain BFS.
-    fn bfs(adj: Adjacency, s: usize) -> Vec<Option<u32>> {
-        let mut d = vec![None; adj.off.len() - 1];
-        d[s] = Some(0);
-        let mut q = std::collections::VecDeque::from([s]);
-        while let Some(u) = q.pop_front() {
-            let (a, b) = (adj.off[u] as usize, adj.off[u + 1] as usize);
-            for &w in &adj.tgt[a..b] {
-                if d[w as usize].is_none() {
-                    d[w as usize] = Some(d[u].unwrap_or(0) + 1);
-                    q.push_back(w as usize);
-                }
-            }
-        }
-        d
-    }
+    use crate::labels::tests::{bfs_along, random_edges, TestGraph};
 
     /// The canonical labels' size by their definition, over all pairs: `h` is in `v`'s
     /// out-label when no other `w` outranking `h` has `d(v, w) + d(w, h) = d(v, h)`.
@@ -201,7 +156,7 @@ mod tests {
         }
         let mut count = 0;
         for adj in [fwd, rev] {
-            let d: Vec<Vec<Option<u32>>> = (0..n).map(|s| bfs(adj, s)).collect();
+            let d: Vec<Vec<Option<u32>>> = (0..n).map(|s| bfs_along(adj, s)).collect();
             for v in 0..n {
                 for h in 0..n {
                     let Some(dvh) = d[v][h] else { continue };
@@ -220,9 +175,8 @@ mod tests {
     #[test]
     fn every_configuration_sampled_gives_the_canonical_size_and_the_build_no_less() {
         for (seed, n, p) in [(1, 30, 0.08), (2, 40, 0.05), (3, 25, 0.2), (4, 50, 0.03)] {
-            let (fo, ft, ro, rt) = random_graph(seed, n, p);
-            let fwd = Adjacency { off: &fo, tgt: &ft };
-            let rev = Adjacency { off: &ro, tgt: &rt };
+            let g = TestGraph::new(n, &random_edges(seed, n, p));
+            let (fwd, rev) = (g.fwd(), g.rev());
             // An order that is not the identity, so that ranks and ids differ.
             let order: Vec<u32> = (0..n as u32).map(|i| (i * 7 + 3) % n as u32).collect();
             let mut seen = order.clone();
@@ -289,9 +243,8 @@ mod tests {
             tgt: &[],
         };
         assert_eq!(estimate(adj, adj, &[], 10).entries, 0.0);
-        let (fo, ft, ro, rt) = random_graph(5, 10, 0.1);
-        let fwd = Adjacency { off: &fo, tgt: &ft };
-        let rev = Adjacency { off: &ro, tgt: &rt };
+        let g = TestGraph::new(10, &random_edges(5, 10, 0.1));
+        let (fwd, rev) = (g.fwd(), g.rev());
         let order: Vec<u32> = (0..10).collect();
         assert_eq!(estimate(fwd, rev, &order, 0).sampled, 0);
         // Sampled configurations are drawn with a fixed seed: the same estimate each time.

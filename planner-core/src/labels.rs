@@ -1192,19 +1192,19 @@ pub(crate) fn check_entries(view: &LabelView) -> Result<(), String> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
     /// A test graph in the library's own CSR (`crate::graph::Csr`, checked against its
     /// references in `graph::tests`), both directions.
-    struct TestGraph {
+    pub(crate) struct TestGraph {
         fwd: crate::graph::Csr,
         rev: crate::graph::Csr,
     }
 
     impl TestGraph {
-        fn new(n: usize, edges: &[(u32, u32)]) -> TestGraph {
+        pub(crate) fn new(n: usize, edges: &[(u32, u32)]) -> TestGraph {
             let mut e = edges.to_vec();
             e.sort_unstable();
             e.dedup();
@@ -1214,14 +1214,14 @@ mod tests {
             }
         }
 
-        fn fwd(&self) -> Adjacency<'_> {
+        pub(crate) fn fwd(&self) -> Adjacency<'_> {
             Adjacency {
                 off: &self.fwd.off,
                 tgt: &self.fwd.tgt,
             }
         }
 
-        fn rev(&self) -> Adjacency<'_> {
+        pub(crate) fn rev(&self) -> Adjacency<'_> {
             Adjacency {
                 off: &self.rev.off,
                 tgt: &self.rev.tgt,
@@ -1234,19 +1234,24 @@ mod tests {
 
         /// Plain BFS distances from `s`: the reference the labels are checked against.
         fn bfs(&self, s: usize) -> Vec<Option<u32>> {
-            let mut dist = vec![None; self.fwd.len()];
-            dist[s] = Some(0);
-            let mut queue = std::collections::VecDeque::from([s]);
-            while let Some(u) = queue.pop_front() {
-                for &v in self.fwd.list(u) {
-                    if dist[v as usize].is_none() {
-                        dist[v as usize] = dist[u].map(|d| d + 1);
-                        queue.push_back(v as usize);
-                    }
+            bfs_along(self.fwd(), s)
+        }
+    }
+
+    /// Plain BFS distances from `s` along `adj` (forwards or backwards).
+    pub(crate) fn bfs_along(adj: Adjacency, s: usize) -> Vec<Option<u32>> {
+        let mut dist = vec![None; adj.len()];
+        dist[s] = Some(0);
+        let mut queue = std::collections::VecDeque::from([s]);
+        while let Some(u) = queue.pop_front() {
+            for &v in adj.list(u) {
+                if dist[v as usize].is_none() {
+                    dist[v as usize] = dist[u].map(|d| d + 1);
+                    queue.push_back(v as usize);
                 }
             }
-            dist
         }
+        dist
     }
 
     fn view<'a>(n: usize, l: &'a Labels, owners: &'a OwnerTable) -> LabelView<'a> {
@@ -1290,7 +1295,8 @@ mod tests {
         }
     }
 
-    fn random_edges(seed: u64, n: usize, p: f64) -> Vec<(u32, u32)> {
+    /// Every ordered pair of `n` vertices an edge with probability `p`, from `seed`.
+    pub(crate) fn random_edges(seed: u64, n: usize, p: f64) -> Vec<(u32, u32)> {
         let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
         let mut edges = Vec::new();
         for u in 0..n as u32 {
