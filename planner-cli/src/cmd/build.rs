@@ -331,7 +331,7 @@ pub fn run_build(args: &BuildArgs) -> Result<()> {
             search_plan.map_or(String::new(), |d| format!(
                 ": {} a plan here (the median of {SEARCH_SAMPLES} sampled pairs that have \
                  one), where labels answer in microseconds",
-                human_duration(d)
+                super::format::duration(d)
             )),
             match why {
                 LabelsSkipped::OverBudget { .. } =>
@@ -405,16 +405,6 @@ fn search_cost(path: &Path) -> Option<Duration> {
     }
     times.sort();
     times.get(times.len() / 2).copied()
-}
-
-/// A duration as a plan's cost reads best: microseconds below a millisecond.
-fn human_duration(d: Duration) -> String {
-    let us = d.as_secs_f64() * 1e6;
-    if us < 1000.0 {
-        format!("{us:.0} µs")
-    } else {
-        format!("{:.1} ms", us / 1000.0)
-    }
 }
 
 /// Arguments of `planner export`.

@@ -53,6 +53,7 @@ use schemas::executor::{
     StartKind,
 };
 
+use super::format::duration;
 use super::services;
 
 /// Arguments of `planner demo`.
@@ -464,19 +465,6 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         outln!("  {what:<28} {}", p.display());
     }
     Ok(())
-}
-
-/// A duration for the stage table: microseconds below a millisecond, milliseconds below a
-/// second, else seconds.
-fn duration(t: Duration) -> String {
-    let s = t.as_secs_f64();
-    if s < 1e-3 {
-        format!("{:.1} µs", s * 1e6)
-    } else if s < 1.0 {
-        format!("{:.1} ms", s * 1e3)
-    } else {
-        format!("{s:.2} s")
-    }
 }
 
 /// Box sizes the demo tries, widest first: half-widths in x and y (mm) and θ (radians).

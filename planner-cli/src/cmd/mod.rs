@@ -3,6 +3,7 @@
 pub mod build;
 pub mod capture;
 pub mod demo;
+pub(crate) mod format;
 pub mod loadtest;
 pub mod plan;
 pub mod query;
