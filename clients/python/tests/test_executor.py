@@ -4,6 +4,7 @@ status --json`` and ``watch --json`` on the same executor."""
 
 from __future__ import annotations
 
+import ctypes
 import json
 import random
 import subprocess
@@ -314,3 +315,67 @@ def test_watch_blocks_without_spinning(fast_cell):
     # Half a second with no message: it waited the whole time, on a few wake-ups.
     assert 0.5 <= wall < 1.5
     assert cpu < 0.05, f"{cpu:.3f} s of CPU in a {wall:.3f} s idle watch"
+
+
+class _ReplyAfterLookingPending:
+    """A request whose reply lands, and whose executor lets go of it, just after a
+    receive that found nothing: an order a live executor produces when it answers and
+    drops the request at once (seen once in CI as a "closed without a reply")."""
+
+    number_of_server_connections = 1
+
+    def __init__(self, reply):
+        self._reply, self.receives = reply, 0
+
+    @property
+    def is_connected(self) -> bool:
+        return self.receives == 0
+
+    def receive(self):
+        self.receives += 1
+        if self.receives == 1 or self._reply is None:
+            return None
+        reply, self._reply = self._reply, None
+        return _Response(reply)
+
+    def delete(self):
+        pass
+
+
+class _Response:
+    def __init__(self, reply):
+        self._buffer = reply
+        self.payload_ptr = ctypes.addressof(reply)
+
+    def delete(self):
+        pass
+
+
+class _Port:
+    def __init__(self, pending):
+        self._pending = pending
+
+    def loan_uninit(self):
+        return self
+
+    def write_payload(self, wire):
+        self._pending.wire = wire
+        return self
+
+    def send(self):
+        return self._pending
+
+
+def test_a_reply_that_lands_as_the_executor_lets_go_is_taken():
+    from gripper_planner import _exec_wire as x
+
+    reply = x.ExecReply(version=x.EXECUTOR_PROTOCOL_VERSION, status=x.ReplyStatus.OK,
+                        state=x.ExecState.IDLE, goal_id=7)
+    pending = _ReplyAfterLookingPending(reply)
+    ex = object.__new__(gp.ExecutorClient)
+    ex.name, ex.timeout, ex._next_id = "fake", 1.0, 41
+    ex._port, ex._wake = _Port(pending), type("Wake", (), {"notify": lambda self: None})()
+    reply.request_id = 42  # the id the client gives its next request
+    got = ex._request(x.ExecRequest())
+    assert (got.request_id, got.goal_id) == (42, 7)
+    assert pending.receives == 2

@@ -369,6 +369,10 @@ class ExecutorClient:
             self._wake.notify()
             pause = 50e-6
             while True:
+                # Read before the receive: a reply sent before the executor let go of the
+                # request is then in the buffer, so "closed" is never said with a reply
+                # waiting (the executor answers and lets go at once).
+                connected = pending.is_connected
                 response = pending.receive()
                 if response is not None:
                     try:
@@ -391,7 +395,7 @@ class ExecutorClient:
                     if reply.request_id == wire.request_id:
                         return reply
                     continue
-                if not pending.is_connected:
+                if not connected:
                     raise PlannerError(
                         f"the executor `{self.name}` closed request {wire.request_id} "
                         "without a reply"
