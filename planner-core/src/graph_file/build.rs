@@ -294,6 +294,15 @@ fn distance_labels(
         &|k| progress.advance(k),
     );
     progress.finish();
+    // Said now, not only in the summary after the file is written: the rest of the build
+    // goes on without them.
+    if let Err(why @ (LabelsSkipped::OverEstimate { .. } | LabelsSkipped::OverBudget { .. })) =
+        &built
+    {
+        progress.note(&format!(
+            "{why}; the graph is written without them, and plans will be searched"
+        ));
+    }
     built
 }
 

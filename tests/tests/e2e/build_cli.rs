@@ -9,6 +9,11 @@ use std::process::Command;
 
 /// Runs `planner build` on a small 3x3 gripper with `extra` arguments; the JSON summary.
 fn build(dir: &Path, name: &str, extra: &[&str]) -> serde_json::Value {
+    build_saying(dir, name, extra).0
+}
+
+/// [`build`], with what the build said on standard error.
+fn build_saying(dir: &Path, name: &str, extra: &[&str]) -> (serde_json::Value, String) {
     let gripper = dir.join("g3.toml");
     std::fs::write(
         &gripper,
@@ -36,7 +41,10 @@ fn build(dir: &Path, name: &str, extra: &[&str]) -> serde_json::Value {
         "planner build {args:?} failed: {}",
         String::from_utf8_lossy(&run.stderr)
     );
-    serde_json::from_slice(&run.stdout).expect("JSON summary")
+    (
+        serde_json::from_slice(&run.stdout).expect("JSON summary"),
+        String::from_utf8_lossy(&run.stderr).into_owned(),
+    )
 }
 
 #[test]
@@ -81,12 +89,18 @@ fn labels_by_default_none_on_request_and_never_part_of_them() {
         need_mib >= 2,
         "the test graph's labels should need more than 1 MiB: {with}"
     );
-    let small = build(dir.path(), "small.graph", &["--label-budget-mib", "1"]);
+    let (small, said) = build_saying(dir.path(), "small.graph", &["--label-budget-mib", "1"]);
     assert_eq!(small["label_entries"].as_u64(), Some(0), "{small}");
     let why = small["labels_skipped"].as_str().expect("a reason");
     assert!(why.contains("budget"), "{why}");
-    // Far below the need, the labels are refused by their estimate, before any is built.
+    // Far below the need, the labels are refused by their estimate, before any is built,
+    // and the build says so when it decides, not only in its summary.
     assert!(why.contains("estimated from"), "{why}");
+    assert!(
+        said.lines()
+            .any(|l| l.starts_with(why) && l.contains("plans will be searched")),
+        "the refusal on standard error as it is decided: {said}"
+    );
     assert!(!Graph::open(&dir.path().join("small.graph"))
         .expect("open")
         .has_labels());
