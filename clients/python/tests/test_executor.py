@@ -344,7 +344,7 @@ class _ReplyAfterLookingPending:
 
 class _Response:
     def __init__(self, reply):
-        self._buffer = reply
+        self._reply = reply  # holds the buffer that payload_ptr points into
         self.payload_ptr = ctypes.addressof(reply)
 
     def delete(self):
@@ -366,6 +366,11 @@ class _Port:
         return self._pending
 
 
+class _Wake:
+    def notify(self):
+        pass
+
+
 def test_a_reply_that_lands_as_the_executor_lets_go_is_taken():
     from gripper_planner import _exec_wire as x
 
@@ -374,7 +379,7 @@ def test_a_reply_that_lands_as_the_executor_lets_go_is_taken():
     pending = _ReplyAfterLookingPending(reply)
     ex = object.__new__(gp.ExecutorClient)
     ex.name, ex.timeout, ex._next_id = "fake", 1.0, 41
-    ex._port, ex._wake = _Port(pending), type("Wake", (), {"notify": lambda self: None})()
+    ex._port, ex._wake = _Port(pending), _Wake()
     reply.request_id = 42  # the id the client gives its next request
     got = ex._request(x.ExecRequest())
     assert (got.request_id, got.goal_id) == (42, 7)
