@@ -29,9 +29,10 @@ pub const BASE_BYTES: u64 = 32 << 20;
 /// Bytes of peak memory the label build takes per byte of labels in the file, as a
 /// fraction (9/5): while it runs, every entry and its link sit in per-vertex lists (8
 /// bytes, as in the file, and about a third more of slack), which are freed as the file's
-/// arrays are filled. Measured: 12x12 grid, 2.46 GB of labels, 4.42 GiB peak; 8x8,
-/// 0.61 GB, 1.17 GiB (1.73 and 1.77 times the labels once the rest of the build is taken
-/// off; docs/performance.md).
+/// arrays are filled. Measured (docs/performance.md): 12x12 grid, 2.11 GB of labels,
+/// 3.91 GiB peak; 8x8, 0.55 GB, 1.12 GiB (1.76 and 1.85 times the labels once the rest
+/// of the build is taken off). The fraction is charged to the label budget, which the
+/// labels built stay under, not to the labels themselves.
 pub const LABEL_BUILD_BYTES_PER_BYTE: (u64, u64) = (9, 5);
 
 /// What a build is expected to take.

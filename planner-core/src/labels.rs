@@ -696,7 +696,12 @@ pub(crate) fn hub_order_for_tests(fwd: Adjacency, rev: Adjacency) -> Vec<u32> {
 }
 
 /// Vertices by decreasing importance: the total size of the subtrees under them in
-/// sampled BFS trees (alternately forwards and backwards), ties by degree, then id.
+/// sampled BFS trees, taken alternately forwards and backwards and summed each way, the
+/// smaller of the two sums first; ties by degree, then id. A hub covers a pair only when
+/// it lies on a shortest plan between them, so one that many plans from the sampled
+/// starts pass but few to the sampled goals (or the other way round) covers fewer pairs
+/// than its total suggests: ranking by the smaller sum gives smaller labels, sooner
+/// (docs/decisions.md, "Distance labels"; the figures in docs/performance.md).
 /// Deterministic: the sample roots come from a fixed-seed generator.
 fn hub_order(fwd: Adjacency, rev: Adjacency, max_visits: u64) -> Vec<u32> {
     let n = fwd.len();
@@ -718,7 +723,8 @@ fn hub_order(fwd: Adjacency, rev: Adjacency, max_visits: u64) -> Vec<u32> {
     // Samples in chunks, until the trees have made `max_visits` visits (at most
     // `ORDER_VISITS_PER_VERTEX` times the vertex count: enough for a stable order), which
     // bounds the work on big graphs, where a single tree can span most of the graph.
-    let mut score = vec![0u64; n];
+    // `score[v]` sums the forward trees, `score[n + v]` the backward ones.
+    let mut score = vec![0u64; 2 * n];
     let mut visits = 0u64;
     for (c, chunk) in roots.chunks(ORDER_CHUNK).enumerate() {
         let (part, seen) = chunk
@@ -728,7 +734,7 @@ fn hub_order(fwd: Adjacency, rev: Adjacency, max_visits: u64) -> Vec<u32> {
             .fold(
                 || {
                     (
-                        vec![0u64; n],
+                        vec![0u64; 2 * n],
                         vec![u32::MAX; n],
                         vec![0u64; n],
                         Vec::new(),
@@ -736,10 +742,10 @@ fn hub_order(fwd: Adjacency, rev: Adjacency, max_visits: u64) -> Vec<u32> {
                     )
                 },
                 |(mut score, mut parent, mut below, mut queue, seen), (i, &root)| {
-                    let adj = if (c * ORDER_CHUNK + i).is_multiple_of(2) {
-                        fwd
+                    let (adj, at) = if (c * ORDER_CHUNK + i).is_multiple_of(2) {
+                        (fwd, 0)
                     } else {
-                        rev
+                        (rev, n)
                     };
                     queue.clear();
                     queue.push(root as u32);
@@ -760,7 +766,7 @@ fn hub_order(fwd: Adjacency, rev: Adjacency, max_visits: u64) -> Vec<u32> {
                     }
                     for &u in queue.iter().rev() {
                         let (ui, p) = (u as usize, parent[u as usize] as usize);
-                        score[ui] += below[ui];
+                        score[at + ui] += below[ui];
                         if p != ui {
                             below[p] += below[ui];
                         }
@@ -774,7 +780,7 @@ fn hub_order(fwd: Adjacency, rev: Adjacency, max_visits: u64) -> Vec<u32> {
             )
             .map(|(score, _, _, _, seen)| (score, seen))
             .reduce(
-                || (vec![0u64; n], 0),
+                || (vec![0u64; 2 * n], 0),
                 |(mut a, sa), (b, sb)| {
                     for (x, y) in a.iter_mut().zip(b) {
                         *x += y;
@@ -793,7 +799,8 @@ fn hub_order(fwd: Adjacency, rev: Adjacency, max_visits: u64) -> Vec<u32> {
     let degree = |v: usize| (fwd.list(v).len() + 1) as u64 * (rev.list(v).len() + 1) as u64;
     order.sort_by_key(|&v| {
         let v = v as usize;
-        (std::cmp::Reverse(score[v]), std::cmp::Reverse(degree(v)), v)
+        let both = score[v].min(score[n + v]);
+        (std::cmp::Reverse(both), std::cmp::Reverse(degree(v)), v)
     });
     order
 }
