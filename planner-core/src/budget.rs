@@ -30,9 +30,9 @@ pub const BASE_BYTES: u64 = 32 << 20;
 /// fraction (9/5): while it runs, every entry and its link sit in per-vertex lists (8
 /// bytes, as in the file, and about a third more of slack), which are freed as the file's
 /// arrays are filled. Measured (docs/performance.md): 12x12 grid, 2.11 GB of labels,
-/// 3.91 GiB peak; 8x8, 0.55 GB, 1.12 GiB (1.76 and 1.85 times the labels once the rest
-/// of the build is taken off). The fraction is charged to the label budget, which the
-/// labels built stay under, not to the labels themselves.
+/// 3.91 GiB peak; 8x8, 0.55 GB, 1.12 GiB, of which the build without labels takes 154
+/// MiB (so about 1.9 times the labels). The fraction is charged to the label budget,
+/// which the labels built stay under, not to the labels themselves.
 pub const LABEL_BUILD_BYTES_PER_BYTE: (u64, u64) = (9, 5);
 
 /// What a build is expected to take.
