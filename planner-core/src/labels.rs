@@ -95,6 +95,8 @@ const ORDER_CHUNK: usize = 64;
 const ORDER_VISITS_PER_VERTEX: u64 = 64;
 
 const UNSEEN: u8 = u8::MAX;
+// The searches' coverage test relies on an unseen hub's distance exceeding every depth.
+const _: () = assert!(MAX_DIST < UNSEEN as u32);
 
 /// Why a graph file was written without distance labels. Plans are then found by
 /// bidirectional search, which gives the same lengths, only slower.
@@ -603,15 +605,26 @@ impl Scratch {
             let u = self.queue[head] as usize;
             // The list of a vertex a few places on in the queue: its header was asked for
             // when the vertex was queued, so its address is at hand, and its first line
-            // arrives while the vertices before it are checked.
+            // arrives while the vertices before it are checked. Its neighbours' offset is
+            // asked for at the same time and the neighbours half as far ahead, once the
+            // offset is in, for the vertex is expanded if it is not covered.
             if let Some(&w) = self.queue.get(head + LIST_PREFETCH_DISTANCE) {
                 prefetch(&others[w as usize], 0);
+                prefetch(adj.off, w as usize);
+            }
+            if let Some(&w) = self.queue.get(head + LIST_PREFETCH_DISTANCE / 2) {
+                if let Some(&at) = adj.off.get(w as usize) {
+                    prefetch(adj.tgt, at as usize);
+                }
             }
             head += 1;
             let d = u32::from(self.depth[u]);
+            // A hub the root's label lacks reads `UNSEEN`, so its sum passes every depth a
+            // search reaches (`MAX_DIST < UNSEEN`): one test an entry, not two, and the
+            // one left almost always goes the same way, so it is rarely mispredicted.
             let covered = others[u].iter().any(|&e| {
                 let r = self.root_dist[rank_of(e) as usize];
-                r != UNSEEN && u32::from(r) + dist_of(e) <= d
+                u32::from(r) + dist_of(e) <= d
             });
             if covered {
                 continue;
