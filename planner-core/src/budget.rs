@@ -27,13 +27,14 @@ pub const BYTES_PER_EDGE: u64 = 16;
 pub const BASE_BYTES: u64 = 32 << 20;
 
 /// Bytes of peak memory the label build takes per byte of labels in the file, as a
-/// fraction (9/5): while it runs, every entry and its link sit in per-vertex lists (8
-/// bytes, as in the file, and about a third more of slack), which are freed as the file's
-/// arrays are filled. Measured (docs/performance.md): 12x12 grid, 2.11 GB of labels,
-/// 3.91 GiB peak; 8x8, 0.55 GB, 1.12 GiB, of which the build without labels takes 154
-/// MiB (so about 1.9 times the labels). The fraction is charged to the label budget,
-/// which the labels built stay under, not to the labels themselves.
-pub const LABEL_BUILD_BYTES_PER_BYTE: (u64, u64) = (9, 5);
+/// fraction (2/1): while it runs, every entry and its link sit in per-vertex lists (8
+/// bytes, as in the file, with the lists' spare room and the allocator's fragments on
+/// top), which are freed as the file's arrays are filled. Measured (docs/performance.md):
+/// 12x12 grid, 2.11 GB of labels, 3.9 GiB peak; 8x8, 0.55 GB, 1.12–1.13 GiB, of which
+/// the build without labels takes 154 MiB (so about 1.9 times the labels). The fraction
+/// is charged to the label budget, which the labels built stay under, so a build whose
+/// labels fill their budget is still not under-counted.
+pub const LABEL_BUILD_BYTES_PER_BYTE: (u64, u64) = (2, 1);
 
 /// What a build is expected to take.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
