@@ -27,14 +27,15 @@ pub const BYTES_PER_EDGE: u64 = 16;
 pub const BASE_BYTES: u64 = 32 << 20;
 
 /// Bytes of peak memory the label build takes per byte of labels in the file, as a
-/// fraction (2/1): while it runs, every entry and its link sit in per-vertex lists (8
-/// bytes, as in the file, with the lists' spare room and the allocator's fragments on
-/// top), which are freed as the file's arrays are filled. Measured (docs/performance.md):
-/// 12x12 grid, 2.11 GB of labels, 3.9 GiB peak; 8x8, 0.55 GB, 1.12–1.13 GiB, of which
-/// the build without labels takes 154 MiB (so about 1.9 times the labels). The fraction
-/// is charged to the label budget, which the labels built stay under, so a build whose
-/// labels fill their budget is still not under-counted.
-pub const LABEL_BUILD_BYTES_PER_BYTE: (u64, u64) = (2, 1);
+/// fraction (6/5): while it runs, every entry sits in a per-vertex list (4 bytes, half
+/// of the file's 8, with the lists' spare room and the allocator's fragments on top);
+/// the lists are freed as the file's entries are filled, and the links (the other 4
+/// bytes) are found after that. Measured (docs/performance.md): 8x8 grid, 550 MB of
+/// labels, a peak of 674 MiB, of which the build without labels takes 154 MiB (so about
+/// 0.99 times the labels); 20x20, 10.8 GB of labels, 11.2 GiB, without labels 1.15 GiB
+/// (1.0 times). The fraction is charged to the label budget, which the labels built stay
+/// under, so a build whose labels fill their budget is still not under-counted.
+pub const LABEL_BUILD_BYTES_PER_BYTE: (u64, u64) = (6, 5);
 
 /// What a build is expected to take.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]

@@ -20,12 +20,13 @@
 //! is estimated by sampling: a vertex that lies under many others in sampled BFS trees
 //! lies on many shortest paths, and labels it early prune the most.
 //!
-//! **Parents.** Each entry also links to the entry of the vertex its hub's search came
-//! from: for an out-label entry `(h, d)` of `v`, the successor of `v` one step nearer to
-//! `h`; for an in-label entry, the predecessor. That vertex was expanded by the same
-//! search (pruned vertices are never expanded), so it has an entry for `h` at `d - 1`, and
-//! the link is that entry's index: a plan is read off by following links from `s`
-//! forwards to the hub and from `t` backwards to it, one load a step. The vertex an entry
+//! **Parents.** Each entry also links to an entry of a neighbour one step nearer to its
+//! hub: for an out-label entry `(h, d)` of `v`, a successor of `v` with `(h, d - 1)` in
+//! its out-label; for an in-label entry, a predecessor with it in its in-label (the first
+//! such neighbour in adjacency order; the vertex the hub's search came from is one, since
+//! the search expanded it). The link is that entry's index: a plan is read off by
+//! following links from `s` forwards to the hub and from `t` backwards to it, one load a
+//! step. The vertex an entry
 //! belongs to is not stored: lists are laid out in vertex order, so it is the list whose
 //! range holds the index, found through a table of the list at every 64th entry
 //! (`OwnerTable`, built when the labels are opened) and a search among the one or two
@@ -36,7 +37,7 @@
 //! the build appends to it. A vertex's lists are `entries[offsets[v]..offsets[v + 1]]`
 //! (out) and `entries[offsets[n + v]..offsets[n + v + 1]]` (in). `parents` runs parallel
 //! to `entries`, one `u32` link each: the index (in `entries`) of the parent's entry for
-//! the same hub; a vertex's own entry (distance 0) links to itself. The graph file
+//! the same hub; a hub's own entry (distance 0) links to itself. The graph file
 //! stores these three arrays as they are (`docs/graph-format.md`).
 //!
 //! **Parallel build.** Hubs are processed in batches (1, 2, 4, … up to 64) whose
@@ -141,20 +142,6 @@ pub enum LabelsSkipped {
     /// A shortest plan longer than an entry can store.
     #[error("a shortest plan is longer than {MAX_DIST} steps, more than a label entry holds")]
     TooFar,
-    /// A configuration with more neighbours than the build's links can name next to a
-    /// list position (`LinkCode`; `docs/decisions.md`, "Distance labels").
-    #[error(
-        "a configuration has {degree} neighbours one way, more than the {limit} a label \
-         link can name on a graph of {n} configurations"
-    )]
-    TooManyNeighbours {
-        /// The largest number of successors or predecessors.
-        degree: u64,
-        /// The most the links can name.
-        limit: u64,
-        /// Number of configurations.
-        n: u64,
-    },
 }
 
 /// `bytes` in MiB, as the `--label-budget-mib` flag counts them.
@@ -176,48 +163,6 @@ impl LabelsSkipped {
             }
             _ => None,
         }
-    }
-}
-
-/// How the build holds an entry's link while the lists grow: in one `u32`, the parent's
-/// place among the vertex's neighbours (high bits) and the position of the parent's entry
-/// for the same hub within the parent's list (low bits), instead of the parent's id and
-/// that position side by side (8 bytes). The file's global link is made from it when the
-/// lists are laid out, where the vertex's neighbour list is read in order anyway. This is
-/// what keeps a build's peak near the file's size (`docs/performance.md`, "Building the
-/// default graph").
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) struct LinkCode {
-    /// Bits of the position: enough for any list (a list has at most one entry a vertex).
-    position_bits: u32,
-}
-
-impl LinkCode {
-    /// The code for `n` vertices whose neighbour lists (either way) are at most
-    /// `max_degree` long; `Err` if the two do not fit in 32 bits.
-    pub(crate) fn new(n: usize, max_degree: usize) -> Result<LinkCode, LabelsSkipped> {
-        let position_bits = (usize::BITS - n.saturating_sub(1).leading_zeros()).max(1);
-        let limit = 1u64 << (32 - position_bits.min(32));
-        if position_bits > 31 || max_degree as u64 > limit {
-            return Err(LabelsSkipped::TooManyNeighbours {
-                degree: max_degree as u64,
-                limit: if position_bits > 31 { 0 } else { limit },
-                n: n as u64,
-            });
-        }
-        Ok(LinkCode { position_bits })
-    }
-
-    fn encode(self, neighbour: usize, position: u32) -> u32 {
-        (neighbour as u32) << self.position_bits | position
-    }
-
-    /// `(neighbour index, position)`.
-    fn decode(self, link: u32) -> (usize, u32) {
-        (
-            (link >> self.position_bits) as usize,
-            link & ((1u32 << self.position_bits) - 1),
-        )
     }
 }
 
@@ -258,10 +203,8 @@ fn dist_of(e: u32) -> u32 {
     e & 0xff
 }
 
-/// One vertex reached by a hub's search: `(v << 8 | dist, parent)`, the parent given
-/// as the index of its own hit in the same search (a vertex's parent is expanded, so
-/// found, before it).
-type Hit = (u32, u32);
+/// One vertex reached by a hub's search and not covered: `v << 8 | dist`.
+type Hit = u32;
 
 /// Builds the labels of the graph with forward adjacency `fwd` and its transpose `rev`.
 /// `progress` is told of every batch of hubs done (n in all). Fails, having used at most
@@ -295,18 +238,10 @@ pub(crate) fn build(
     let scratch: Vec<Mutex<Scratch>> = (0..rayon::current_num_threads().max(1))
         .map(|_| Mutex::new(Scratch::new(n)))
         .collect();
-    let max_degree = (0..n)
-        .map(|v| fwd.list(v).len().max(rev.list(v).len()))
-        .max()
-        .unwrap_or(0);
-    let code = LinkCode::new(n, max_degree)?;
+    // Entries only: the links are found once the lists are laid out ([`link`]), so
+    // that the lists, the build's largest part, take 4 bytes an entry and not 8.
     let mut out_labels: Vec<Vec<u32>> = vec![Vec::new(); n];
     let mut in_labels: Vec<Vec<u32>> = vec![Vec::new(); n];
-    // Per entry its link ([`LinkCode`]), made global when the lists are laid out. The
-    // parent of an in-label entry (forward search) is a predecessor, of an out-label
-    // entry a successor.
-    let mut out_parents: Vec<Vec<u32>> = vec![Vec::new(); n];
-    let mut in_parents: Vec<Vec<u32>> = vec![Vec::new(); n];
     // The merge of a batch's hits into the lists runs on every thread, each on its own
     // range of vertices; more ranges than threads, so that a thread that finishes early
     // takes another.
@@ -346,24 +281,8 @@ pub(crate) fn build(
         // Forward hits go to in-labels, backward ones to out-labels (see the searches).
         let fwd_hits: Vec<&[Hit]> = hits.iter().map(|(f, _)| f.as_slice()).collect();
         let bwd_hits: Vec<&[Hit]> = hits.iter().map(|(_, b)| b.as_slice()).collect();
-        merge(
-            &fwd_hits,
-            start,
-            &mut in_labels,
-            &mut in_parents,
-            rev,
-            code,
-            merge_chunk,
-        );
-        merge(
-            &bwd_hits,
-            start,
-            &mut out_labels,
-            &mut out_parents,
-            fwd,
-            code,
-            merge_chunk,
-        );
+        merge(&fwd_hits, start, &mut in_labels, merge_chunk);
+        merge(&bwd_hits, start, &mut out_labels, merge_chunk);
         if total > max_entries {
             return Err(LabelsSkipped::OverBudget {
                 budget_bytes,
@@ -376,152 +295,149 @@ pub(crate) fn build(
         batch = (batch * 2).min(MAX_BATCH);
     }
 
-    let labels = flatten(
-        [(out_labels, out_parents, fwd), (in_labels, in_parents, rev)],
-        code,
-        total as usize,
-    );
-    Ok(labels)
+    let (offsets, entries) = flatten([out_labels, in_labels], total as usize);
+    // An out-label entry's parent is a successor (the backward search came from it), an
+    // in-label entry's a predecessor.
+    let parents = link(&offsets, &entries, [fwd, rev], LINK_CHUNK);
+    Ok(Labels {
+        offsets,
+        entries,
+        parents,
+    })
 }
 
 /// Appends the hits of one direction of a batch of hubs (`hits[i]` those of rank
-/// `first + i`) to the lists, in rank order, and beside each entry its link ([`LinkCode`]:
-/// the parent's place in `parents_of`, the vertex's list of neighbours the parent is
-/// among, and the position of the parent's entry within the parent's list).
+/// `first + i`) to the lists, in rank order.
 ///
-/// In parallel over ranges of `chunk` vertices, in two passes: the entries first,
-/// noting where each hit's entry landed, then the links, which need where the parent's
-/// landed, and the parent may lie in another range. A vertex's lists are only ever
-/// touched by the thread of its range, in rank order, so the result is the same as a
-/// merge hit by hit.
-fn merge(
-    hits: &[&[Hit]],
-    first: usize,
-    lists: &mut [Vec<u32>],
-    parents: &mut [Vec<u32>],
-    parents_of: Adjacency,
-    code: LinkCode,
-    chunk: usize,
-) {
-    use std::sync::atomic::AtomicU32;
-    // Where each hit's entry sits in its vertex's list.
-    let landed: Vec<Vec<AtomicU32>> = hits
-        .iter()
-        .map(|h| h.iter().map(|_| AtomicU32::new(0)).collect())
-        .collect();
+/// In parallel over ranges of `chunk` vertices: a vertex's list is only ever touched by
+/// the thread of its range, in rank order, so the result is the same as a merge hit by
+/// hit.
+fn merge(hits: &[&[Hit]], first: usize, lists: &mut [Vec<u32>], chunk: usize) {
     let vertex = |packed: u32| (packed >> 8) as usize;
     lists
         .par_chunks_mut(chunk)
         .enumerate()
         .for_each(|(c, lists)| {
             let range = c * chunk..c * chunk + lists.len();
-            for (i, (hits, landed)) in hits.iter().zip(&landed).enumerate() {
+            for (i, hits) in hits.iter().enumerate() {
                 let rank = (first + i) as u32;
-                for (&(packed, _), at) in hits.iter().zip(landed) {
+                for &packed in hits.iter() {
                     let v = vertex(packed);
                     if range.contains(&v) {
-                        let list = &mut lists[v - range.start];
-                        at.store(list.len() as u32, Ordering::Relaxed);
-                        list.push(pack(rank, packed as u8));
-                    }
-                }
-            }
-        });
-    // The end of the pass above orders every store before the loads below.
-    parents
-        .par_chunks_mut(chunk)
-        .enumerate()
-        .for_each(|(c, parents)| {
-            let range = c * chunk..c * chunk + parents.len();
-            for (hits, landed) in hits.iter().zip(&landed) {
-                for (k, &(packed, parent_hit)) in hits.iter().enumerate() {
-                    // The neighbour lists the links are found in, asked for ahead (the
-                    // offset first, then the list) as the searches' lists are.
-                    if let Some(&(ahead, _)) = hits.get(k + 2 * LIST_PREFETCH_DISTANCE) {
-                        if range.contains(&vertex(ahead)) {
-                            prefetch(parents_of.off, vertex(ahead));
-                        }
-                    }
-                    if let Some(&(ahead, _)) = hits.get(k + LIST_PREFETCH_DISTANCE) {
-                        let w = vertex(ahead);
-                        if range.contains(&w) {
-                            if let Some(&at) = parents_of.off.get(w) {
-                                prefetch(parents_of.tgt, at as usize);
-                            }
-                        }
-                    }
-                    let v = vertex(packed);
-                    if range.contains(&v) {
-                        let p = parent_hit as usize;
-                        let at = landed[p].load(Ordering::Relaxed);
-                        let parent = vertex(hits[p].0) as u32;
-                        // The search reached `v` along an edge from `parent`, so it is
-                        // among `v`'s neighbours; a root is its own parent, which its
-                        // distance of 0 tells when the lists are laid out.
-                        let place = parents_of
-                            .list(v)
-                            .iter()
-                            .position(|&u| u == parent)
-                            .unwrap_or(0);
-                        parents[v - range.start].push(code.encode(place, at));
+                        lists[v - range.start].push(pack(rank, packed as u8));
                     }
                 }
             }
         });
 }
 
-/// One direction's lists as the build holds them: every vertex's entries, beside them
-/// their links ([`LinkCode`]), and the adjacency the links' parents are found in.
-type Direction<'a> = (Vec<Vec<u32>>, Vec<Vec<u32>>, Adjacency<'a>);
-
-/// Lays the per-vertex lists (out-lists, then in-lists, each with its links) out as the
-/// three arrays of [`Labels`], turning each link into the parent's global entry index.
-/// The lists are consumed as they are copied and their memory given back as it goes, so
-/// that the build's peak is the lists' size, not the lists' plus the arrays'.
-fn flatten(directions: [Direction; 2], code: LinkCode, total: usize) -> Labels {
-    let n = directions[0].0.len();
-    let mut labels = Labels {
-        offsets: Vec::with_capacity(2 * n + 1),
-        entries: Vec::with_capacity(total),
-        parents: Vec::with_capacity(total),
-    };
-    labels.offsets.push(0);
-    for list in directions.iter().flat_map(|(lists, _, _)| lists) {
-        labels
-            .offsets
-            .push(labels.offsets[labels.offsets.len() - 1] + list.len() as u64);
+/// Lays the per-vertex lists (out-lists, then in-lists) out as the offsets and entries
+/// of [`Labels`]. The lists are consumed as they are copied and their memory given back
+/// as it goes, so that the build's peak is the lists' size, not the lists' plus the
+/// array's.
+fn flatten(directions: [Vec<Vec<u32>>; 2], total: usize) -> (Vec<u64>, Vec<u32>) {
+    let n = directions[0].len();
+    let mut offsets = Vec::with_capacity(2 * n + 1);
+    offsets.push(0u64);
+    for list in directions.iter().flatten() {
+        offsets.push(offsets[offsets.len() - 1] + list.len() as u64);
     }
+    let mut entries = Vec::with_capacity(total);
     let mut since_trim = 0usize;
-    for (base, (lists, links, parents_of)) in [0, n].into_iter().zip(directions) {
-        for (v, (list, links)) in lists.into_iter().zip(links).enumerate() {
-            labels.entries.extend_from_slice(&list);
-            let neighbours = parents_of.list(v);
-            labels
-                .parents
-                .extend(list.iter().zip(&links).map(|(&entry, &link)| {
-                    let (place, at) = code.decode(link);
-                    // A hub's own entry (distance 0) links to itself; every other entry's
-                    // parent is a neighbour.
-                    let parent = match neighbours.get(place) {
-                        Some(&p) if dist_of(entry) > 0 => p as usize,
-                        _ => v,
-                    };
-                    // Below the entry budget, itself at most u32::MAX.
-                    (labels.offsets[base + parent] + u64::from(at)) as u32
-                }));
-            since_trim += list.len();
-            drop((list, links));
-            if since_trim >= TRIM_EVERY {
-                crate::budget::return_freed_memory();
-                since_trim = 0;
-            }
+    for list in directions.into_iter().flatten() {
+        entries.extend_from_slice(&list);
+        since_trim += list.len();
+        drop(list);
+        if since_trim >= TRIM_EVERY {
+            crate::budget::return_freed_memory();
+            since_trim = 0;
         }
     }
     // The last lists' pages, which a long-lived process (a demo that goes on to serve)
     // would otherwise keep.
     crate::budget::return_freed_memory();
-    labels
+    (offsets, entries)
 }
+
+/// The links of laid-out labels: for every entry `(h, d)` of a vertex `v`, the index of
+/// the entry `(h, d - 1)` of the first neighbour of `v` (along `adjacency[0]` for the
+/// out-labels, `adjacency[1]` for the in-labels, in their order) that has one; a hub's
+/// own entry (distance 0) links to itself.
+///
+/// Such a neighbour always exists: the search of `h` reached `v` from one, and expanded
+/// it, so gave it that entry. Any of them lies on a shortest path, so the walk needs no
+/// more; found here rather than recorded by the searches, the build keeps 4 bytes an
+/// entry instead of 8 while its lists grow (`docs/decisions.md`, "Distance labels"). For
+/// each vertex, its entries' ranks are marked with their places, and the neighbours'
+/// lists are read in order, each entry one look at the marks, until every entry has its
+/// link. In parallel over ranges of vertices, each with its own marks; the result does
+/// not depend on the number of threads, nor on `chunk`, the entries a task takes.
+fn link(offsets: &[u64], entries: &[u32], adjacency: [Adjacency; 2], chunk: u64) -> Vec<u32> {
+    let n = adjacency[0].len();
+    let mut parents = vec![0u32; entries.len()];
+    // Ranges of lists of about `chunk` entries, each with its slice of `parents`.
+    let mut chunks = Vec::new();
+    let mut rest = parents.as_mut_slice();
+    let (mut list, mut taken) = (0usize, 0u64);
+    while list < 2 * n {
+        let mut end = list + 1;
+        while end < 2 * n && offsets[end] - offsets[list] < chunk {
+            end += 1;
+        }
+        let len = (offsets[end] - taken) as usize;
+        let (head, tail) = std::mem::take(&mut rest).split_at_mut(len);
+        chunks.push((list..end, head));
+        (rest, taken, list) = (tail, offsets[end], end);
+    }
+    let threads = rayon::current_num_threads().max(1);
+    let marks: Vec<Mutex<Vec<u32>>> = (0..threads).map(|_| Mutex::new(vec![0; n])).collect();
+    chunks.into_par_iter().for_each(|(lists, parents)| {
+        let slot = rayon::current_thread_index().unwrap_or(0) % marks.len();
+        // Each thread has its own slot, so the lock is never contended.
+        let mut mark = marks[slot].lock().unwrap_or_else(PoisonError::into_inner);
+        let base = offsets[lists.start];
+        for list in lists {
+            let (dir, v) = if list < n { (0, list) } else { (1, list - n) };
+            let own = offsets[list] as usize..offsets[list + 1] as usize;
+            let links = &mut parents[(offsets[list] - base) as usize..][..own.len()];
+            let mut pending = 0usize;
+            for (k, &e) in entries[own.clone()].iter().enumerate() {
+                // Entry indices fit in 32 bits (the build refuses more entries).
+                links[k] = (own.start + k) as u32;
+                if dist_of(e) > 0 {
+                    mark[rank_of(e) as usize] = k as u32 + 1;
+                    pending += 1;
+                }
+            }
+            let half = if dir == 0 { 0 } else { n };
+            for &w in adjacency[dir].list(v) {
+                if pending == 0 {
+                    break;
+                }
+                let theirs =
+                    offsets[half + w as usize] as usize..offsets[half + w as usize + 1] as usize;
+                for (j, &e) in entries[theirs.clone()].iter().enumerate() {
+                    let m = mark[rank_of(e) as usize] as usize;
+                    // A mark names an entry of ours still without a link: a hit clears it.
+                    if m != 0 && dist_of(entries[own.start + m - 1]) == dist_of(e) + 1 {
+                        links[m - 1] = (theirs.start + j) as u32;
+                        mark[rank_of(e) as usize] = 0;
+                        pending -= 1;
+                    }
+                }
+            }
+            // Left marked only if the labels lack a parent (never, see above); the entry
+            // then keeps its self-link, which the walk and the reader's checks refuse.
+            for &e in &entries[own] {
+                mark[rank_of(e) as usize] = 0;
+            }
+        }
+    });
+    parents
+}
+
+/// Entries a task of [`link`] takes at a time.
+const LINK_CHUNK: u64 = 1 << 16;
 
 /// Entries copied between two returns of freed memory while flattening: 12 bytes each
 /// freed, so about 100 MB a time.
@@ -564,8 +480,6 @@ struct Scratch {
     root_dist: Vec<u8>,
     /// BFS depth of each vertex, `UNSEEN` if not reached.
     depth: Vec<u8>,
-    /// Of each vertex reached, the index of its parent's hit in the running search.
-    parent: Vec<u32>,
     queue: Vec<u32>,
 }
 
@@ -574,7 +488,6 @@ impl Scratch {
         Scratch {
             root_dist: vec![UNSEEN; n],
             depth: vec![UNSEEN; n],
-            parent: vec![0; n],
             queue: Vec::new(),
         }
     }
@@ -597,8 +510,6 @@ impl Scratch {
         self.queue.clear();
         self.queue.push(root as u32);
         self.depth[root] = 0;
-        // The root's hit is the first, and its own parent.
-        self.parent[root] = 0;
         let mut head = 0;
         let mut result = Ok(());
         while head < self.queue.len() {
@@ -629,7 +540,7 @@ impl Scratch {
             if covered {
                 continue;
             }
-            hits.push(((u as u32) << 8 | d, self.parent[u]));
+            hits.push((u as u32) << 8 | d);
             if hits.len().is_multiple_of(REPORT_EVERY) {
                 if let Err(e) = budget.spend(REPORT_EVERY as u64) {
                     result = Err(e);
@@ -652,8 +563,6 @@ impl Scratch {
                 let vi = v as usize;
                 if self.depth[vi] == UNSEEN {
                     self.depth[vi] = (d + 1) as u8;
-                    // `u`'s own hit is the last one.
-                    self.parent[vi] = (hits.len() - 1) as u32;
                     self.queue.push(v);
                     prefetch(others, vi);
                 }
@@ -1290,6 +1199,13 @@ pub(crate) mod tests {
         let table = owners(&labels);
         let v = view(n, &labels, &table);
         check_entries(&v).expect("consistent");
+        let adjacency = [g.fwd(), g.rev()];
+        let links = links_reference(&labels, adjacency);
+        assert_eq!(labels.parents, links, "links against the reference");
+        for chunk in [1, 7] {
+            let again = link(&labels.offsets, &labels.entries, adjacency, chunk);
+            assert_eq!(again, links, "links in tasks of {chunk} entries");
+        }
         let mut path = Vec::new();
         for s in 0..n {
             let truth = g.bfs(s);
@@ -1313,6 +1229,33 @@ pub(crate) mod tests {
                 }
             }
         }
+    }
+
+    /// What [`link`] should give, the slow way: for each entry `(h, d > 0)` of a vertex,
+    /// its neighbours in order, each list searched for `(h, d - 1)` entry by entry; a
+    /// hub's own entry links to itself. Panics if an entry has no such neighbour.
+    fn links_reference(labels: &Labels, adjacency: [Adjacency; 2]) -> Vec<u32> {
+        let n = adjacency[0].len();
+        let list = |l: usize| labels.offsets[l] as usize..labels.offsets[l + 1] as usize;
+        let mut links = Vec::new();
+        for l in 0..2 * n {
+            let (dir, v, half) = if l < n { (0, l, 0) } else { (1, l - n, n) };
+            for k in list(l) {
+                let e = labels.entries[k];
+                if dist_of(e) == 0 {
+                    links.push(k as u32);
+                    continue;
+                }
+                let want = pack(rank_of(e), (dist_of(e) - 1) as u8);
+                let found = adjacency[dir]
+                    .list(v)
+                    .iter()
+                    .find_map(|&w| list(half + w as usize).find(|&j| labels.entries[j] == want))
+                    .unwrap_or_else(|| panic!("entry {k} of list {l} has no parent"));
+                links.push(found as u32);
+            }
+        }
+        links
     }
 
     /// Every ordered pair of `n` vertices an edge with probability `p`, from `seed`.
@@ -1405,42 +1348,6 @@ pub(crate) mod tests {
             let mut marks = HubMarks::new(64);
             proptest::prop_assert_eq!(view.meet_marked(view.lists(0, 0), &mut marks), reference);
         }
-    }
-
-    #[test]
-    fn links_hold_every_neighbour_and_position_or_are_refused() {
-        for n in [
-            1usize,
-            2,
-            3,
-            200,
-            1 << 16,
-            (1 << 16) + 1,
-            2_237_568,
-            MAX_CONFIGS,
-        ] {
-            let bits = (usize::BITS - (n - 1).leading_zeros()).max(1);
-            let limit = 1usize << (32 - bits);
-            let code = LinkCode::new(n, limit).expect("as many neighbours as the bits name");
-            for (place, at) in [
-                (0, 0),
-                (limit - 1, 0),
-                (0, n as u32 - 1),
-                (limit - 1, n as u32 - 1),
-            ] {
-                assert_eq!(code.decode(code.encode(place, at)), (place, at), "n = {n}");
-            }
-            assert_eq!(
-                LinkCode::new(n, limit + 1),
-                Err(LabelsSkipped::TooManyNeighbours {
-                    degree: limit as u64 + 1,
-                    limit: limit as u64,
-                    n: n as u64
-                })
-            );
-        }
-        // The graphs of 20x20 grippers: 2.2 M configurations, at most 135 neighbours.
-        assert!(LinkCode::new(2_237_568, 1024).is_ok());
     }
 
     #[test]
