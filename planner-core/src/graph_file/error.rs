@@ -96,6 +96,24 @@ pub enum GraphFileError {
         /// [`source_hash`](super::source_hash) of the decoded metadata.
         computed: u64,
     },
+    /// Reading the file into memory of this process's own ([`Graph::load`]) would take
+    /// more memory than the machine has available; nothing was allocated.
+    ///
+    /// [`Graph::load`]: super::Graph::load
+    #[error(
+        "{}: cannot be read into memory: it needs about {}, and {} is available",
+        path.display(),
+        crate::budget::human_bytes(*need),
+        crate::budget::human_bytes(*available)
+    )]
+    TooLargeToLoad {
+        /// The file.
+        path: PathBuf,
+        /// Bytes the copy and the index built on it take.
+        need: u64,
+        /// Bytes available ([`crate::budget::available_memory`]).
+        available: u64,
+    },
     /// [`write_graph`] was given data that breaks the format's preconditions.
     ///
     /// [`write_graph`]: super::write_graph

@@ -164,7 +164,21 @@ impl Graph {
     /// server must survive both (`cp other.graph served.graph` is an easy mistake), so it
     /// pays one read of the file and its size in memory. The copy is anonymous memory
     /// advised for huge pages, as the map would be.
+    ///
+    /// A file larger than the memory available ([`crate::budget::available_memory`]) is
+    /// refused before anything is allocated ([`GraphFileError::TooLargeToLoad`]): a copy
+    /// that does not fit ends in the kernel killing the process, which for a server that
+    /// reloads a grown file would take down the graph it is serving too.
     pub fn load(path: &Path, opts: &OpenOptions) -> Result<Graph, GraphFileError> {
+        Graph::load_within(path, opts, crate::budget::available_memory())
+    }
+
+    /// [`Graph::load`] with `available` bytes of memory (`None`: unknown, not checked).
+    pub fn load_within(
+        path: &Path,
+        opts: &OpenOptions,
+        available: Option<u64>,
+    ) -> Result<Graph, GraphFileError> {
         use std::io::Read;
         let io = |action: &'static str| {
             move |error| GraphFileError::Io {
@@ -187,6 +201,14 @@ impl Graph {
                 "larger than this machine's address space",
             ))
         })?;
+        let need = load_bytes(md.len());
+        if let Some(available) = available.filter(|&a| need > a) {
+            return Err(GraphFileError::TooLargeToLoad {
+                path: path.to_path_buf(),
+                need,
+                available,
+            });
+        }
         if len == 0 {
             // An empty anonymous map is refused by the kernel; the validation names it.
             return Graph::from_bytes(&[], path, opts);
@@ -478,4 +500,11 @@ fn csr_list<'a>(off: &[u64], tgt: &'a [u32], id: u32) -> &'a [u32] {
         (Some(&a), Some(&b)) => &tgt[a as usize..b as usize],
         _ => &[],
     }
+}
+
+/// Memory a [`Graph::load`] of a `file_len`-byte file takes: the copy, and a sixty-fourth
+/// more for what is built on it (the labels' owner table is a 128th of the labels; the
+/// server's capture index is smaller still).
+pub(crate) fn load_bytes(file_len: u64) -> u64 {
+    file_len.saturating_add(file_len / 64)
 }

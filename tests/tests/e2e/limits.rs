@@ -428,6 +428,31 @@ fn grippers_too_large_are_refused_up_front_and_a_huge_extension_range_builds() {
     assert!(g.num_configs() > 0);
 }
 
+/// A server refuses, before it allocates its copy, a graph file larger than the memory it
+/// may use: under the 8 GiB limit a 9 GiB file (sparse: it takes no disk, and its content
+/// is never read) is refused at once with one message naming it and both sizes, instead
+/// of the kernel killing the server once the copy outgrows the machine.
+#[test]
+fn a_graph_larger_than_the_memory_available_is_refused_by_the_server() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let graph = dir.path().join("huge.graph");
+    std::fs::File::create(&graph)
+        .and_then(|f| f.set_len(9 << 30))
+        .expect("sparse file");
+    let service = unique_service("too-large");
+    let ran = run_limited(
+        &["serve", "--graph", s(&graph), "--service", &service],
+        Duration::from_secs(30),
+    );
+    let msg = ran.assert_refused();
+    assert!(msg.contains(s(&graph)), "{msg}");
+    // 9 GiB and a sixty-fourth for the index; available: at most the limit.
+    assert!(
+        msg.contains("cannot be read into memory: it needs about 9.1 GiB, and "),
+        "{msg}"
+    );
+}
+
 /// The zero-configuration message names the condition that failed: for a tetrahedron of
 /// 1 mm no three pin cells of the grid reach three faces (the library agrees: face
 /// triples but no layers), and nothing is said about vertical sides.

@@ -306,3 +306,36 @@ fn failed_write_leaves_the_old_file_and_no_temporary() {
     check_round_trip(&Graph::open(&path).expect("open"), &configs2, &edges2);
     check_round_trip(&mapped, &configs, &edges);
 }
+
+#[test]
+fn a_file_larger_than_the_memory_available_is_not_loaded() {
+    let (configs, edges) = small();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("g.graph");
+    let data = GraphData {
+        meta: &meta(),
+        configs: &configs,
+        edges: &edges,
+    };
+    write_graph(&path, &data).expect("write");
+    let need = super::super::open::load_bytes(fs::metadata(&path).expect("stat").len());
+    let opts = OpenOptions::default();
+    let Err(e) = Graph::load_within(&path, &opts, Some(need - 1)) else {
+        panic!("loaded with a byte too few");
+    };
+    assert!(
+        matches!(e, GraphFileError::TooLargeToLoad { need: n, available: a, .. }
+            if n == need && a == need - 1),
+        "{e}"
+    );
+    assert!(
+        e.to_string().starts_with(&path.display().to_string()),
+        "{e}"
+    );
+    check_round_trip(
+        &Graph::load_within(&path, &opts, Some(need)).expect("exactly enough"),
+        &configs,
+        &edges,
+    );
+    Graph::load_within(&path, &opts, None).expect("unknown memory is not checked");
+}
