@@ -188,7 +188,8 @@ mod tests {
             assert_eq!(est.entries, exact as f64, "seed {seed}");
             // The build, with its own order, is canonical for that order plus its batches'
             // redundant entries: never fewer than the estimate under the same order.
-            let built = labels::build(fwd, rev, u64::MAX / 2, &|_| {}).expect("labels");
+            let built =
+                labels::build(fwd, rev, u64::MAX / 2, &crate::progress::Quiet).expect("labels");
             let built_order = labels::hub_order_for_tests(fwd, rev);
             let est_built = estimate(fwd, rev, &built_order, n);
             assert!(

@@ -51,6 +51,7 @@
 
 use crate::label_estimate;
 use crate::prefetch::prefetch;
+use crate::progress::Progress;
 use rayon::prelude::*;
 use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -207,13 +208,15 @@ fn dist_of(e: u32) -> u32 {
 type Hit = u32;
 
 /// Builds the labels of the graph with forward adjacency `fwd` and its transpose `rev`.
-/// `progress` is told of every batch of hubs done (n in all). Fails, having used at most
+/// `progress` is told of the entries each batch of hubs finds, against the total the
+/// estimate expects (raised to the entries found should they pass it): the first hubs
+/// find most entries, so a count of hubs would crawl and then race. Fails, having used at most
 /// about `budget_bytes` for entries, if the labels would take more.
 pub(crate) fn build(
     fwd: Adjacency,
     rev: Adjacency,
     budget_bytes: u64,
-    progress: &dyn Fn(u64),
+    progress: &dyn Progress,
 ) -> Result<Labels, LabelsSkipped> {
     let n = fwd.len();
     if n > MAX_CONFIGS {
@@ -228,7 +231,8 @@ pub(crate) fn build(
         rev,
         max_entries.min(ORDER_VISITS_PER_VERTEX * n as u64),
     );
-    refuse_by_estimate(fwd, rev, &order, budget_bytes)?;
+    let mut expected = refuse_by_estimate(fwd, rev, &order, budget_bytes)?.max(1);
+    progress.set_total(expected);
     // Entries found so far, counted by the searches as they go: on a graph whose labels
     // cannot fit, the first hubs' searches are the big ones, and waiting for the end of a
     // batch to notice would spend most of the build on labels that will be dropped.
@@ -273,10 +277,11 @@ pub(crate) fn build(
                 Ok((fwd_hits, bwd_hits))
             })
             .collect::<Result<_, LabelsSkipped>>()?;
-        total += hits
+        let found = hits
             .iter()
             .map(|(f, b)| (f.len() + b.len()) as u64)
             .sum::<u64>();
+        total += found;
         used.store(total, Ordering::Relaxed);
         // Forward hits go to in-labels, backward ones to out-labels (see the searches).
         let fwd_hits: Vec<&[Hit]> = hits.iter().map(|(f, _)| f.as_slice()).collect();
@@ -290,7 +295,11 @@ pub(crate) fn build(
                 n: n as u64,
             });
         }
-        progress((end - start) as u64);
+        if total > expected {
+            expected = total;
+            progress.set_total(expected);
+        }
+        progress.advance(found);
         start = end;
         batch = (batch * 2).min(MAX_BATCH);
     }
@@ -583,24 +592,24 @@ impl Scratch {
 /// sampled first; only when those put the labels near the budget (from half to twice
 /// it, well within their error) is the full sample taken. So a graph whose labels
 /// plainly fit (the default) or plainly do not (a large grid on the default budget) pays
-/// a fraction of a second.
+/// a fraction of a second. `Ok`: the entries the estimate expects.
 fn refuse_by_estimate(
     fwd: Adjacency,
     rev: Adjacency,
     order: &[u32],
     budget_bytes: u64,
-) -> Result<(), LabelsSkipped> {
+) -> Result<u64, LabelsSkipped> {
     let bytes = |e: label_estimate::Estimate| e.entries * BYTES_PER_ENTRY as f64;
     let budget = budget_bytes as f64;
     let first = label_estimate::estimate(fwd, rev, order, ESTIMATE_FIRST_SAMPLES);
     let estimate = if bytes(first) <= budget / 2.0 {
-        return Ok(());
+        return Ok(first.entries as u64);
     } else if bytes(first) > budget * 2.0 {
         first
     } else {
         let full = label_estimate::estimate(fwd, rev, order, ESTIMATE_SAMPLES);
         if bytes(full) <= budget * ESTIMATE_MARGIN {
-            return Ok(());
+            return Ok(full.entries as u64);
         }
         full
     };
@@ -1158,7 +1167,7 @@ pub(crate) mod tests {
         }
 
         fn build(&self, budget: u64) -> Result<Labels, LabelsSkipped> {
-            build(self.fwd(), self.rev(), budget, &|_| {})
+            build(self.fwd(), self.rev(), budget, &crate::progress::Quiet)
         }
 
         /// Plain BFS distances from `s`: the reference the labels are checked against.
@@ -1370,6 +1379,52 @@ pub(crate) mod tests {
         assert_eq!(m.steps(), MAX_DIST);
     }
 
+    /// What a build told its progress: every `set_total` and the sum of the advances.
+    #[derive(Default)]
+    struct Recorded {
+        totals: Mutex<Vec<u64>>,
+        done: AtomicU64,
+    }
+
+    impl Progress for Recorded {
+        fn start(&self, _: &str, _: u64) {}
+        fn advance(&self, n: u64) {
+            let before = self.done.fetch_add(n, Ordering::Relaxed);
+            let total = self.totals.lock().expect("totals").last().copied();
+            assert!(
+                total.is_some_and(|t| before + n <= t),
+                "advanced to {} past the total {total:?}",
+                before + n
+            );
+        }
+        fn finish(&self) {}
+        fn set_total(&self, total: u64) {
+            self.totals.lock().expect("totals").push(total);
+        }
+    }
+
+    #[test]
+    fn progress_counts_the_entries_against_their_estimate() {
+        for (seed, n, p) in [(3, 150, 0.02), (4, 300, 0.01), (5, 40, 0.2)] {
+            let g = TestGraph::new(n, &random_edges(seed, n, p));
+            let recorded = Recorded::default();
+            let labels = build(g.fwd(), g.rev(), u64::MAX / 2, &recorded).expect("labels");
+            let totals = recorded.totals.into_inner().expect("totals");
+            let entries = labels.entries.len() as u64;
+            assert_eq!(recorded.done.into_inner(), entries, "seed {seed}");
+            // First the estimate, then only raises, the last at least what was found.
+            assert!(totals.windows(2).all(|w| w[0] < w[1]), "{totals:?}");
+            assert!(totals.last().is_some_and(|&t| t >= entries), "{totals:?}");
+            let estimate = label_estimate::estimate(
+                g.fwd(),
+                g.rev(),
+                &hub_order_for_tests(g.fwd(), g.rev()),
+                ESTIMATE_FIRST_SAMPLES,
+            );
+            assert_eq!(totals[0], (estimate.entries as u64).max(1), "seed {seed}");
+        }
+    }
+
     #[test]
     fn the_budget_is_kept() {
         let edges = random_edges(9, 200, 0.03);
@@ -1389,10 +1444,8 @@ pub(crate) mod tests {
         let g = TestGraph::new(400, &edges);
         let full = g.build(u64::MAX).expect("labels");
         let bytes = full.entries.len() as u64 * BYTES_PER_ENTRY;
-        let searched = std::cell::Cell::new(0u64);
-        let refused = build(g.fwd(), g.rev(), bytes / 4, &|k| {
-            searched.set(searched.get() + k)
-        });
+        let searched = Recorded::default();
+        let refused = build(g.fwd(), g.rev(), bytes / 4, &searched);
         let Err(
             why @ LabelsSkipped::OverEstimate {
                 estimated_bytes, ..
@@ -1401,7 +1454,7 @@ pub(crate) mod tests {
         else {
             panic!("refused by the estimate: {refused:?}");
         };
-        assert_eq!(searched.get(), 0, "no hub was searched");
+        assert_eq!(searched.done.into_inner(), 0, "no hub was searched");
         let ratio = estimated_bytes as f64 / bytes as f64;
         assert!(
             (0.75..=1.1).contains(&ratio),

@@ -6,6 +6,9 @@ pub trait Progress: Sync {
     fn start(&self, stage: &str, total: u64);
     /// `n` more units are done.
     fn advance(&self, n: u64);
+    /// The running stage has `total` units after all: a total estimated once the stage
+    /// was under way, or one it has passed.
+    fn set_total(&self, _total: u64) {}
     /// The stage is over.
     fn finish(&self);
     /// Something the user should know before a long stage (an estimate of its work).

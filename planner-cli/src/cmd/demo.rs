@@ -633,6 +633,14 @@ impl Progress for Bars {
         }
     }
 
+    fn set_total(&self, total: u64) {
+        if let Ok(b) = self.bar.lock() {
+            if let Some(bar) = b.as_ref() {
+                bar.set_length(total);
+            }
+        }
+    }
+
     fn finish(&self) {
         if let Ok(mut b) = self.bar.lock() {
             if let Some(bar) = b.take() {

@@ -113,7 +113,7 @@ pub fn write_graph_with(
 }
 
 /// [`write_graph_with`], telling `progress` how the distance labels are coming on (one
-/// stage, "distance labels", counted in hubs).
+/// stage, "distance labels", counted in label entries against their estimate).
 pub fn write_graph_with_progress(
     path: &Path,
     data: &GraphData,
@@ -280,7 +280,8 @@ fn distance_labels(
     if budget_bytes == 0 {
         return Err(LabelsSkipped::Disabled);
     }
-    progress.start("distance labels", fwd.len() as u64);
+    // Counted in entries, whose total the build estimates before its searches.
+    progress.start("distance labels", 0);
     let built = labels::build(
         Adjacency {
             off: &fwd.off,
@@ -291,7 +292,7 @@ fn distance_labels(
             tgt: &rev.tgt,
         },
         budget_bytes,
-        &|k| progress.advance(k),
+        progress,
     );
     progress.finish();
     // Said now, not only in the summary after the file is written: the rest of the build
