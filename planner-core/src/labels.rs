@@ -26,11 +26,11 @@
 //! such neighbour in adjacency order; the vertex the hub's search came from is one, since
 //! the search expanded it). The link is that entry's index: a plan is read off by
 //! following links from `s` forwards to the hub and from `t` backwards to it, one load a
-//! step. The vertex an entry
-//! belongs to is not stored: lists are laid out in vertex order, so it is the list whose
-//! range holds the index, found through a table of the list at every 64th entry
-//! (`OwnerTable`, built when the labels are opened) and a search among the one or two
-//! lists that block spans — off the chain of loads the walk waits for.
+//! step. The vertex an entry belongs to is not stored: lists are laid out in vertex
+//! order, so it is the list whose range holds the index, found through a table of the
+//! list at every 64th entry (`OwnerTable`, built when the labels are opened) and a search
+//! among the one or two lists that block spans — off the chain of loads the walk waits
+//! for.
 //!
 //! **Encoding.** An entry is one `u32`, `rank << 8 | dist`: ranks below 2^24, distances
 //! at most [`MAX_DIST`]. Each list is sorted by rank, which is also the order in which
