@@ -654,7 +654,26 @@ fn an_operator_estop_mid_motion_halts_the_run_in_place() {
     // 2% of real time: the 4-step plan takes about a second, so a stop lands mid-plan.
     let (sim, log_path) = rig.sim_scaled(&[], 0.02);
     let run = rig.start_run(&ids(from, to));
-    std::thread::sleep(Duration::from_millis(300));
+    // The stop lands once the plan is under way: right after the simulator began its
+    // first command after the Place. (A fixed 300 ms was too short on a loaded machine:
+    // the stop came before the bridge had reached the controller, which it then refused
+    // to drive.) Only whole lines are read: the simulator may be writing the last.
+    let plan_started = || {
+        std::fs::read_to_string(&log_path)
+            .unwrap_or_default()
+            .split_inclusive('\n')
+            .filter(|l| l.ends_with('\n'))
+            .filter_map(|l| serde_json::from_str::<Value>(l).ok())
+            .any(|l| l["action"] == "executing" && sched(&l) != PLACE)
+    };
+    let started = Instant::now();
+    while !plan_started() {
+        assert!(
+            started.elapsed() < Duration::from_secs(30),
+            "the run never reached the simulator"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
     let pid = sim.child.as_ref().map_or(0, Child::id);
     let ok = Command::new("kill")
         .args(["-USR1", &pid.to_string()])
