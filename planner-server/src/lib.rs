@@ -14,7 +14,9 @@
 //! * [`wake`]: how an idle server (or a client waiting long) blocks, and how the other side
 //!   wakes it without a system call on the loaded path.
 //! * [`doorbell`]: the futex word in a shared page a sleeping server waits on.
+//! * [`affinity`]: a sleeping server kept on the processor of the client that asked last.
 
+pub mod affinity;
 pub mod client;
 pub mod doorbell;
 pub mod echo;

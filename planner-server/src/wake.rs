@@ -111,7 +111,7 @@
 //! Once, after the service `S` has a server:
 //!
 //! 1. Open `S` with request payload `WireRequest`, request header [`WakeHeader`] (type name
-//!    `planner-ipc/WakeHeader/v1`; 24 bytes: `u32 flags`, `u32 reserved`, `u64 listener_hi`,
+//!    `planner-ipc/WakeHeader/v1`; 24 bytes: `u32 flags`, `u32 cpu`, `u64 listener_hi`,
 //!    `u64 listener_lo`), response payload `[PlanStep]` and response header `ReplyHeader`;
 //!    create a client port.
 //! 2. Open the event service `S/wake/server` and create a notifier. (The doorbell is the
@@ -125,6 +125,9 @@
 //!
 //! 1. Fill the header: to be woken with the reply, `flags` = [`WAKE_ME`] (1) and the
 //!    listener's id, high 64 bits in `listener_hi`, low in `listener_lo`; otherwise zeros.
+//!    `cpu` may hold the processor the client sends from plus one (`sched_getcpu() + 1`
+//!    in C), which a server about to sleep takes as a hint ([`crate::affinity`]); 0 gives
+//!    none.
 //! 2. Send the request.
 //! 3. Take every sample the subscriber has (keep the last value), and if the state is
 //!    [`SERVER_SLEEPING`] (1) or still unknown, notify `S/wake/server` (any event id). The
@@ -157,6 +160,7 @@ use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use thiserror::Error;
 
+use crate::affinity::{current_cpu_hint, FollowClient};
 use crate::doorbell::{Doorbell, Rung};
 use crate::transport::{Backoff, BackoffPolicy, ServerPort, MAX_CLIENTS, MAX_NODES, MAX_SERVERS};
 
@@ -202,8 +206,10 @@ const STATE_BUFFER: usize = 2;
 pub struct WakeHeader {
     /// [`WAKE_ME`] or zero.
     pub flags: u32,
-    /// Zero; keeps the struct free of padding.
-    pub reserved: u32,
+    /// The processor the client sent from, plus one ([`current_cpu_hint`]); 0 if unknown.
+    /// A hint only: a server about to sleep waits on that processor
+    /// ([`crate::affinity`]). Every value is valid.
+    pub cpu: u32,
     /// The high 64 bits of the id (`UniqueListenerId::value()`) of the client's listener on
     /// `S/wake/client`.
     pub listener_hi: u64,
@@ -215,7 +221,7 @@ pub struct WakeHeader {
 const _: () = assert!(
     std::mem::size_of::<WakeHeader>() == 24
         && std::mem::offset_of!(WakeHeader, flags) == 0
-        && std::mem::offset_of!(WakeHeader, reserved) == 4
+        && std::mem::offset_of!(WakeHeader, cpu) == 4
         && std::mem::offset_of!(WakeHeader, listener_hi) == 8
         && std::mem::offset_of!(WakeHeader, listener_lo) == 16
 );
@@ -343,6 +349,8 @@ pub struct ServerWake {
     to_wake: RefCell<Vec<u128>>,
     /// When a failure was last logged (at most once a second).
     last_failure: Cell<Option<Instant>>,
+    /// The processor of the client answered last, where the thread waits when it blocks.
+    follow: FollowClient,
 }
 
 impl Drop for ServerWake {
@@ -414,6 +422,7 @@ impl ServerWake {
             published: Cell::new(SERVER_SLEEPING),
             to_wake: RefCell::new(Vec::with_capacity(MAX_CLIENTS)),
             last_failure: Cell::new(None),
+            follow: FollowClient::new(),
         };
         // Clients left by a server killed while asleep believe it still sleeps: right
         // (they notify) until they hear otherwise.
@@ -474,6 +483,8 @@ impl ServerWake {
             self.doorbell.woke();
             return Slept::WorkWaiting;
         }
+        // Off the loaded path: the server has been idle for a millisecond.
+        self.follow.before_blocking();
         let slept = match self.doorbell.wait(seq, timeout) {
             Rung::Rang => Slept::Notified,
             Rung::TimedOut => Slept::TimedOut,
@@ -490,6 +501,7 @@ impl ServerWake {
     /// that clients stop notifying), else hands the history to new subscribers. Cheap
     /// when there is nothing to do (one load).
     pub fn awake(&self) {
+        self.follow.after_work();
         if self.published.get() == SERVER_SLEEPING {
             self.publish(SERVER_AWAKE);
         } else {
@@ -500,6 +512,7 @@ impl ServerWake {
     /// Call after sending the reply to a request with this header: the client's listener
     /// is notified at the next [`ServerWake::hand_over`] if the request asked for it.
     pub fn replied(&self, header: &WakeHeader) {
+        self.follow.answered(header.cpu);
         if let Some(id) = header.wake_listener() {
             self.to_wake.borrow_mut().push(id);
         }
@@ -809,12 +822,16 @@ impl ClientWake {
 
     /// The header of a request: asks for a notification with the reply if `wake_me`.
     pub fn header(&self, wake_me: bool) -> WakeHeader {
+        let cpu = current_cpu_hint();
         if !wake_me {
-            return WakeHeader::default();
+            return WakeHeader {
+                cpu,
+                ..WakeHeader::default()
+            };
         }
         WakeHeader {
             flags: WAKE_ME,
-            reserved: 0,
+            cpu,
             listener_hi: (self.listener_id >> 64) as u64,
             listener_lo: self.listener_id as u64,
         }
@@ -922,7 +939,7 @@ mod tests {
         let id = 0x0123_4567_89ab_cdef_fedc_ba98_7654_3210u128;
         let header = WakeHeader {
             flags: WAKE_ME,
-            reserved: 0,
+            cpu: 7,
             listener_hi: (id >> 64) as u64,
             listener_lo: id as u64,
         };

@@ -68,7 +68,7 @@ def test_mirror_matches_the_generated_layout(name):
         t = w.WakeHeader
         assert (ctypes.sizeof(t), ctypes.alignment(t)) == (24, 8)
         assert [(f, getattr(t, f).offset) for f, _ in t._fields_] == [
-            ("flags", 0), ("reserved", 4), ("listener_hi", 8), ("listener_lo", 16)]
+            ("flags", 0), ("cpu", 4), ("listener_hi", 8), ("listener_lo", 16)]
         return
     type_name, size, align, fields = tables[name]
     t = MIRRORS[name]

@@ -953,6 +953,79 @@ fn a_second_server_on_the_same_service_is_refused() {
     );
 }
 
+/// The processors thread `tid` of process `pid` may run on (`Cpus_allowed_list`).
+fn allowed_cpus(pid: u32, tid: u32) -> Vec<usize> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/task/{tid}/status"))
+        .expect("the thread's status");
+    let list = status
+        .lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+        .expect("Cpus_allowed_list")
+        .trim();
+    let mut cpus = Vec::new();
+    for part in list.split(',') {
+        let (a, b) = part.split_once('-').unwrap_or((part, part));
+        let (a, b): (usize, usize) = (a.parse().expect("cpu"), b.parse().expect("cpu"));
+        cpus.extend(a..=b);
+    }
+    cpus
+}
+
+/// Confines the calling thread to processor `cpu`.
+fn run_this_thread_on(cpu: usize) {
+    // SAFETY: a zeroed set is valid; `cpu` is one the kernel listed for this process.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        let size = std::mem::size_of::<libc::cpu_set_t>();
+        assert_eq!(
+            libc::sched_setaffinity(0, size, &set),
+            0,
+            "cannot move to {cpu}"
+        );
+    }
+}
+
+/// A sleeping server waits on the processor its last client sent from (where that
+/// client yields while it waits for the reply) and moves with the client; with a single
+/// processor allowed it stays as it is.
+#[test]
+fn a_sleeping_server_waits_on_the_processor_of_its_last_client() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("g.graph");
+    write_synth(&path, 3, 200, 100.0);
+    let service = unique_service("follow");
+    let server = start_server(&path, &service, dir.path());
+    // The serving loop is the main thread of `planner serve`.
+    let pid = server.pid();
+    let own = allowed_cpus(pid, pid);
+    let mine = allowed_cpus(std::process::id(), std::process::id());
+    let shared: Vec<usize> = mine.into_iter().filter(|c| own.contains(c)).collect();
+    assert!(!shared.is_empty(), "no processor in common with the server");
+    // The last one first: the server starts out on any processor.
+    let order: Vec<usize> = shared.iter().rev().copied().chain([shared[0]]).collect();
+    let follows = shared.len() >= 2;
+    std::thread::spawn(move || {
+        let mut client = connect(&service);
+        for cpu in order {
+            run_this_thread_on(cpu);
+            client.info().expect("info");
+            // Asleep a millisecond after the answer; on the client's processor by then.
+            let want = if follows { vec![cpu] } else { own.clone() };
+            let start = Instant::now();
+            let mut now = allowed_cpus(pid, pid);
+            while now != want && start.elapsed() < Duration::from_secs(5) {
+                std::thread::sleep(Duration::from_millis(10));
+                now = allowed_cpus(pid, pid);
+            }
+            assert_eq!(now, want, "the server after a request from processor {cpu}");
+        }
+    })
+    .join()
+    .expect("the client thread");
+}
+
 #[test]
 #[cfg_attr(
     debug_assertions,

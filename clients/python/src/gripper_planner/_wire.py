@@ -124,7 +124,7 @@ class WakeHeader(ctypes.Structure):
 
     _fields_ = [
         ("flags", u32),
-        ("reserved", u32),
+        ("cpu", u32),
         ("listener_hi", u64),
         ("listener_lo", u64),
     ]

@@ -260,7 +260,8 @@ class PlannerClient:
         # Loaned memory is not zeroed: every header field is written.
         header = request.user_header().contents
         header.flags = w.WAKE_ME
-        header.reserved = 0
+        # No processor hint: the standard library cannot name the one this runs on.
+        header.cpu = 0
         header.listener_hi = self._listener_hi
         header.listener_lo = self._listener_lo
         pending = request.write_payload(wire).send()
