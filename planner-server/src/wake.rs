@@ -498,8 +498,9 @@ impl ServerWake {
     }
 
     /// Call when out of work: says [`SERVER_AWAKE`] if the last word was SLEEPING (so
-    /// that clients stop notifying), else hands the history to new subscribers. Cheap
-    /// when there is nothing to do (one load).
+    /// that clients stop notifying), else hands the history to new subscribers; gives a
+    /// thread that waited on its client's processor its own set back once it has answered
+    /// ([`FollowClient::after_work`]). Cheap when there is nothing to do (two loads).
     pub fn awake(&self) {
         self.follow.after_work();
         if self.published.get() == SERVER_SLEEPING {
@@ -510,7 +511,8 @@ impl ServerWake {
     }
 
     /// Call after sending the reply to a request with this header: the client's listener
-    /// is notified at the next [`ServerWake::hand_over`] if the request asked for it.
+    /// is notified at the next [`ServerWake::hand_over`] if the request asked for it, and
+    /// the client's processor is where the server waits when it next blocks.
     pub fn replied(&self, header: &WakeHeader) {
         self.follow.answered(header.cpu);
         if let Some(id) = header.wake_listener() {
@@ -820,7 +822,8 @@ impl ClientWake {
         self.server_state() != Some(SERVER_AWAKE)
     }
 
-    /// The header of a request: asks for a notification with the reply if `wake_me`.
+    /// The header of a request: asks for a notification with the reply if `wake_me`, and
+    /// names the processor it is sent from.
     pub fn header(&self, wake_me: bool) -> WakeHeader {
         let cpu = current_cpu_hint();
         if !wake_me {
