@@ -69,6 +69,40 @@ def test_an_idle_server_is_woken_by_the_request(client):
     assert statistics.median(latencies) < 0.02, latencies
 
 
+def _allowed_cpus(pid: int) -> set:
+    """The processors the main thread of process ``pid`` may run on."""
+    with open(f"/proc/{pid}/task/{pid}/status") as f:
+        line = next(l for l in f if l.startswith("Cpus_allowed_list:"))
+    cpus = set()
+    for part in line.split(":", 1)[1].strip().split(","):
+        a, _, b = part.partition("-")
+        cpus.update(range(int(a), int(b or a) + 1))
+    return cpus
+
+
+def test_a_sleeping_server_waits_on_the_processor_of_its_python_client(default_graph, workdir):
+    server = Server(default_graph, unique("follow"), workdir / "follow.log")
+    mine = os.sched_getaffinity(0)
+    try:
+        own = _allowed_cpus(server.proc.pid)
+        shared = sorted(mine & own)
+        client = gp.PlannerClient(server.service, timeout=5.0)
+        for cpu in reversed(shared):
+            os.sched_setaffinity(0, {cpu})
+            client.describe(5)
+            # Asleep a millisecond after the answer; on this processor by then, unless
+            # the server may use only one.
+            want = {cpu} if len(shared) >= 2 else own
+            deadline = time.monotonic() + 5.0
+            while _allowed_cpus(server.proc.pid) != want and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert _allowed_cpus(server.proc.pid) == want, cpu
+        client.close()
+    finally:
+        os.sched_setaffinity(0, mine)
+        server.stop()
+
+
 def test_an_invalid_service_name_is_a_planner_error():
     with pytest.raises(gp.PlannerError) as err:
         gp.PlannerClient("", timeout=0.1)

@@ -41,6 +41,29 @@ from .errors import (
 )
 from .model import Capture, Configuration, Plan, Pose, PoseBox, wrap_angle
 
+
+def _find_sched_getcpu():
+    """libc's ``sched_getcpu``, or None where there is none (not glibc, not Linux)."""
+    try:
+        f = ctypes.CDLL(None).sched_getcpu
+    except (OSError, AttributeError):
+        return None
+    f.restype = ctypes.c_int
+    f.argtypes = []
+    return f
+
+
+_SCHED_GETCPU = _find_sched_getcpu()
+
+
+def _cpu_hint() -> int:
+    """The processor this thread runs on, plus one; 0 if unknown (``WakeHeader.cpu``)."""
+    if _SCHED_GETCPU is None:
+        return 0
+    cpu = _SCHED_GETCPU()
+    return cpu + 1 if cpu >= 0 else 0
+
+
 #: The service ``planner serve`` uses unless told otherwise.
 DEFAULT_SERVICE = "planner/plan"
 
@@ -260,8 +283,8 @@ class PlannerClient:
         # Loaned memory is not zeroed: every header field is written.
         header = request.user_header().contents
         header.flags = w.WAKE_ME
-        # No processor hint: the standard library cannot name the one this runs on.
-        header.cpu = 0
+        # Where this thread runs: a server about to sleep waits there (docs/api.md).
+        header.cpu = _cpu_hint()
         header.listener_hi = self._listener_hi
         header.listener_lo = self._listener_lo
         pending = request.write_payload(wire).send()
