@@ -615,10 +615,20 @@ impl ServerIdle {
     }
 }
 
-/// Notifies the server of planner service `service` once, from a node of its own: wakes
-/// an idle server to look at a flag just set in its process (a stop, say) without waiting
-/// for its idle wait to end.
+/// Wakes the server of planner service `service` once, so that an idle one looks at a
+/// flag just set in its process (a stop, say) without waiting for its idle wait to end:
+/// rings its doorbell, or, if that cannot be opened, notifies its event from a node of
+/// its own.
+///
+/// The doorbell comes first because it leaves nothing behind for the server to count: a
+/// server that stops keeps its doorbell while the event has notifiers other than its
+/// relay's, and a notifier that outlived its notification by a few microseconds made a
+/// stopping server that it had just woken keep the file.
 pub fn wake_server(service: &str) -> Result<(), WakeError> {
+    if let Ok(bell) = Doorbell::open(service) {
+        bell.ring();
+        return Ok(());
+    }
     let names = WakeNames::of(service);
     let e = err(&names.server);
     let node = crate::transport::create_node("planner-wake").map_err(&e)?;
@@ -634,7 +644,8 @@ pub fn wake_server(service: &str) -> Result<(), WakeError> {
 }
 
 /// The thread that rings a server's doorbell for every notification of `S/wake/server`:
-/// clients in other languages (and [`wake_server`]) wake the server through the event.
+/// clients in other languages (and [`wake_server`] without a doorbell) wake the server
+/// through the event.
 struct Relay {
     stop: Arc<AtomicBool>,
     // Notifies the relay's listener, so that a stop is seen at once.
@@ -1020,6 +1031,24 @@ mod tests {
         }
         assert_eq!(echo.stop(), 1);
         assert!(!bell.exists(), "{} left behind", bell.display());
+        // Every time, also stopped asleep: the stop's own wake-up is not counted as a client.
+        for round in 0..20 {
+            let echo = EchoServer::spawn(&service).expect("echo");
+            {
+                let mut client = connect(&service);
+                let mut observer = Observer::new(&service);
+                client.send_raw(echo_request(1)).expect("reply");
+                if round % 2 == 0 {
+                    observer.wait_until_asleep();
+                }
+            }
+            assert_eq!(echo.stop(), 1);
+            assert!(
+                !bell.exists(),
+                "{} left behind in round {round}",
+                bell.display()
+            );
+        }
         // With a client left, the doorbell stays for the next server.
         let echo = EchoServer::spawn(&service).expect("echo again");
         let client = connect(&service);
