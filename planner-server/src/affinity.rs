@@ -53,7 +53,7 @@ impl FollowClient {
     pub fn before_blocking(&self) {
         self.answered.set(false);
         let Some(cpu) = self.last.get() else { return };
-        if self.own.get().is_some() || cpu >= libc::CPU_SETSIZE as usize {
+        if self.own.get().is_some() {
             return;
         }
         let Some(own) = thread_affinity() else { return };
@@ -79,7 +79,8 @@ impl FollowClient {
     }
 
     /// Whether the thread is confined to one processor now.
-    pub fn confined(&self) -> bool {
+    #[cfg(test)]
+    fn confined(&self) -> bool {
         self.own.get().is_some()
     }
 }
