@@ -11,7 +11,10 @@
 //! cpuset) is ignored, as is every hint of a thread allowed a single processor.
 //!
 //! Only the calling thread's affinity changes (`sched_setaffinity(0, ..)`), and only on
-//! the way to sleep and after an answer, never on the loaded path.
+//! the way to sleep and after an answer, never on the loaded path. A set given to the
+//! thread while it was confined (an operator's `taskset -p`, a cgroup's cpuset being
+//! changed) is kept: the thread takes its own set back only if it still has the one
+//! processor it confined itself to.
 
 use std::cell::Cell;
 
@@ -30,8 +33,8 @@ pub fn current_cpu_hint() -> u32 {
 pub struct FollowClient {
     /// The last client's processor (from its hint), if it gave one.
     last: Cell<Option<usize>>,
-    /// The thread's own set, while it is confined to one processor.
-    own: Cell<Option<libc::cpu_set_t>>,
+    /// The thread's own set and the processor it is confined to, while it is.
+    own: Cell<Option<(libc::cpu_set_t, usize)>>,
     /// A request was answered since the thread was confined.
     answered: Cell<bool>,
 }
@@ -61,18 +64,23 @@ impl FollowClient {
             return;
         }
         if set_thread_affinity(&only(cpu)) {
-            self.own.set(Some(own));
+            self.own.set(Some((own, cpu)));
         }
     }
 
     /// Call once out of work: gives the thread its own set back if it is confined and has
     /// answered a request since (a wake-up without a request keeps it where it is, for
-    /// the next block). One load when there is nothing to do.
+    /// the next block). A thread whose set someone else changed meanwhile keeps that set,
+    /// which is its own from then on. One load when there is nothing to do.
     pub fn after_work(&self) {
         if !self.answered.get() {
             return;
         }
-        if let Some(own) = self.own.take() {
+        let Some((own, cpu)) = self.own.take() else {
+            return;
+        };
+        let still_confined = thread_affinity().is_none_or(|now| same(&now, &only(cpu)));
+        if still_confined {
             // If this fails the thread stays on one processor, which is still correct.
             set_thread_affinity(&own);
         }
@@ -83,6 +91,11 @@ impl FollowClient {
     fn confined(&self) -> bool {
         self.own.get().is_some()
     }
+}
+
+/// Whether two sets hold the same processors.
+fn same(a: &libc::cpu_set_t, b: &libc::cpu_set_t) -> bool {
+    processors(a).eq(processors(b))
 }
 
 /// Whether `set` holds processor `cpu`.
@@ -128,10 +141,6 @@ fn set_thread_affinity(set: &libc::cpu_set_t) -> bool {
 mod tests {
     use super::*;
 
-    fn same(a: &libc::cpu_set_t, b: &libc::cpu_set_t) -> bool {
-        processors(a).eq(processors(b))
-    }
-
     /// Each test runs on a thread of its own, whose affinity it may change.
     fn on_own_thread(f: impl FnOnce() + Send + 'static) {
         std::thread::spawn(f).join().expect("the test thread");
@@ -164,6 +173,32 @@ mod tests {
             follow.after_work();
             assert!(!follow.confined());
             assert!(same(&thread_affinity().expect("affinity"), &own));
+        });
+    }
+
+    #[test]
+    fn a_set_given_while_confined_is_kept() {
+        on_own_thread(|| {
+            let own = thread_affinity().expect("affinity");
+            let allowed: Vec<usize> = processors(&own).collect();
+            if allowed.len() < 2 {
+                return;
+            }
+            let (first, last) = (allowed[0], allowed[allowed.len() - 1]);
+            let follow = FollowClient::new();
+            follow.answered(last as u32 + 1);
+            follow.before_blocking();
+            assert!(follow.confined());
+            // An operator moves the sleeping server to another processor.
+            assert!(set_thread_affinity(&only(first)));
+            follow.answered(last as u32 + 1);
+            follow.after_work();
+            assert!(!follow.confined());
+            assert!(same(&thread_affinity().expect("affinity"), &only(first)));
+            // That set is the thread's own now: a hint outside it is ignored.
+            follow.answered(last as u32 + 1);
+            follow.before_blocking();
+            assert!(!follow.confined());
         });
     }
 

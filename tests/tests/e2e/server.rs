@@ -957,6 +957,11 @@ fn a_second_server_on_the_same_service_is_refused() {
 fn allowed_cpus(pid: u32, tid: u32) -> Vec<usize> {
     let status = std::fs::read_to_string(format!("/proc/{pid}/task/{tid}/status"))
         .expect("the thread's status");
+    cpus_allowed(&status)
+}
+
+/// The `Cpus_allowed_list` of a thread's `/proc` status.
+fn cpus_allowed(status: &str) -> Vec<usize> {
     let list = status
         .lines()
         .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
@@ -968,6 +973,19 @@ fn allowed_cpus(pid: u32, tid: u32) -> Vec<usize> {
         let (a, b): (usize, usize) = (a.parse().expect("cpu"), b.parse().expect("cpu"));
         cpus.extend(a..=b);
     }
+    cpus
+}
+
+/// The processors process `pid` was given: those of all its threads together (its
+/// serving thread may be waiting on one of them already, after the start-up's request).
+fn process_cpus(pid: u32) -> Vec<usize> {
+    let tasks = std::fs::read_dir(format!("/proc/{pid}/task")).expect("the threads");
+    let mut cpus: Vec<usize> = tasks
+        .filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("status")).ok())
+        .flat_map(|status| cpus_allowed(&status))
+        .collect();
+    cpus.sort_unstable();
+    cpus.dedup();
     cpus
 }
 
@@ -999,7 +1017,7 @@ fn a_sleeping_server_waits_on_the_processor_of_its_last_client() {
     let server = start_server(&path, &service, dir.path());
     // The serving loop is the main thread of `planner serve`.
     let pid = server.pid();
-    let own = allowed_cpus(pid, pid);
+    let own = process_cpus(pid);
     let mine = allowed_cpus(std::process::id(), std::process::id());
     let shared: Vec<usize> = mine.into_iter().filter(|c| own.contains(c)).collect();
     assert!(!shared.is_empty(), "no processor in common with the server");
@@ -1013,14 +1031,78 @@ fn a_sleeping_server_waits_on_the_processor_of_its_last_client() {
             client.info().expect("info");
             // Asleep a millisecond after the answer; on the client's processor by then.
             let want = if follows { vec![cpu] } else { own.clone() };
-            let start = Instant::now();
-            let mut now = allowed_cpus(pid, pid);
-            while now != want && start.elapsed() < Duration::from_secs(5) {
-                std::thread::sleep(Duration::from_millis(10));
-                now = allowed_cpus(pid, pid);
-            }
+            let now = await_allowed(pid, &want);
             assert_eq!(now, want, "the server after a request from processor {cpu}");
         }
+    })
+    .join()
+    .expect("the client thread");
+}
+
+/// Allows thread `tid` (of any process) processor `cpu` only, as `taskset -p` would.
+fn move_thread_to(tid: u32, cpu: usize) {
+    // SAFETY: a zeroed set is valid; `cpu` is one the kernel listed for that thread.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        let size = std::mem::size_of::<libc::cpu_set_t>();
+        let tid = libc::pid_t::try_from(tid).expect("a thread id");
+        assert_eq!(
+            libc::sched_setaffinity(tid, size, &set),
+            0,
+            "cannot move {tid}"
+        );
+    }
+}
+
+/// Waits (at most 5 s) until `pid`'s main thread may run on `want` only; its set then.
+fn await_allowed(pid: u32, want: &[usize]) -> Vec<usize> {
+    let start = Instant::now();
+    let mut now = allowed_cpus(pid, pid);
+    while now != want && start.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(10));
+        now = allowed_cpus(pid, pid);
+    }
+    now
+}
+
+/// A processor set given to a sleeping server from outside (an operator's `taskset -p`)
+/// is what it keeps, rather than the set it had before it followed its client.
+#[test]
+fn a_set_given_to_a_sleeping_server_is_kept() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("g.graph");
+    write_synth(&path, 3, 200, 100.0);
+    let service = unique_service("operator");
+    let server = start_server(&path, &service, dir.path());
+    let pid = server.pid();
+    let own = process_cpus(pid);
+    let mine = allowed_cpus(std::process::id(), std::process::id());
+    let shared: Vec<usize> = mine.into_iter().filter(|c| own.contains(c)).collect();
+    if shared.len() < 2 {
+        eprintln!("skipped: the server does not follow its client with one processor");
+        return;
+    }
+    let (first, last) = (shared[0], shared[shared.len() - 1]);
+    std::thread::spawn(move || {
+        let mut client = connect(&service);
+        run_this_thread_on(last);
+        client.info().expect("info");
+        assert_eq!(
+            await_allowed(pid, &[last]),
+            vec![last],
+            "following the client"
+        );
+        // The operator moves the sleeping server; the next request comes from `last` again.
+        move_thread_to(pid, first);
+        client.info().expect("info");
+        std::thread::sleep(Duration::from_millis(50));
+        assert_eq!(
+            await_allowed(pid, &[first]),
+            vec![first],
+            "the server after its operator's set and another request"
+        );
     })
     .join()
     .expect("the client thread");
