@@ -1,6 +1,8 @@
 //! Path-query latency in process on a graph file: p50/p99/p99.9 for random reachable
 //! pairs and for uniformly random pairs, answered from the distance labels and by
-//! bidirectional search, in the same run (same pairs, same order).
+//! bidirectional search, in the same run (same pairs, same order); with labels, also
+//! read with label jumps (`Graph::add_label_jumps`, what `planner serve` adds), the two
+//! ways alternating over two rounds.
 //!
 //! `cargo bench -p planner-core --bench search -- [GRAPH_FILE]` (default: builds the
 //! bundled default graph into a temporary file first). `SEARCH_BENCH_PAIRS=N` sets the
@@ -78,13 +80,27 @@ fn main() {
     let uniform: Vec<(u32, u32)> = (0..pairs)
         .map(|_| (rng.gen_range(0..n), rng.gen_range(0..n)))
         .collect();
-    let ways: &[(&str, bool)] = if graph.has_labels() {
-        &[("labels", true), ("search", false)]
-    } else {
-        &[("search", false)]
+    let mut jumped = Graph::open(&path).expect("open graph");
+    let jumps = jumped.add_label_jumps(None).is_ok();
+    let mut jumping = Searcher::new(&jumped);
+    let ways: &[(&str, bool, bool)] = match (graph.has_labels(), jumps) {
+        (true, true) => &[
+            ("labels", true, false),
+            ("jumps", true, true),
+            ("labels", true, false),
+            ("jumps", true, true),
+            ("search", false, false),
+        ],
+        (true, false) => &[("labels", true, false), ("search", false, false)],
+        _ => &[("search", false, false)],
     };
-    for &(way, labels) in ways {
+    for &(way, labels, with_jumps) in ways {
         searcher.set_use_labels(labels);
+        let searcher = if with_jumps {
+            &mut jumping
+        } else {
+            &mut searcher
+        };
         for (name, pairs) in [("reachable", &reachable), ("uniform", &uniform)] {
             let mut times = Vec::with_capacity(pairs.len());
             let mut found = 0usize;

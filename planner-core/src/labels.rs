@@ -30,7 +30,9 @@
 //! order, so it is the list whose range holds the index, found through a table of the
 //! list at every 64th entry (`OwnerTable`, built when the labels are opened) and a search
 //! among the one or two lists that block spans — off the chain of loads the walk waits
-//! for.
+//! for. A server adds **jumps** ([`fill_jumps`]: each link followed twice, in memory),
+//! and the walk then waits on one load every two steps, reading the entry in between
+//! beside it.
 //!
 //! **Encoding.** An entry is one `u32`, `rank << 8 | dist`: ranks below 2^24, distances
 //! at most [`MAX_DIST`]. Each list is sorted by rank, which is also the order in which
@@ -787,6 +789,8 @@ pub(crate) struct LabelView<'a> {
     entries: &'a [u32],
     parents: &'a [u32],
     owners: &'a OwnerTable,
+    /// [`fill_jumps`] of `parents`, or empty: the walk then takes one link at a time.
+    jumps: &'a [u32],
 }
 
 /// The list holding every 64th label entry: with the offsets, which list (so which
@@ -848,7 +852,14 @@ impl<'a> LabelView<'a> {
             entries,
             parents,
             owners,
+            jumps: &[],
         })
+    }
+
+    /// This view with `jumps`, [`fill_jumps`] of its parents (one `u32` an entry), which
+    /// halve the chain of loads a plan's walk waits on.
+    pub(crate) fn with_jumps(self, jumps: &'a [u32]) -> LabelView<'a> {
+        LabelView { jumps, ..self }
     }
 
     /// Number of entries, both directions.
@@ -1036,7 +1047,9 @@ impl<'a> LabelView<'a> {
     ///
     /// Two passes. First the links, from `s` forwards to the hub and from `t` backwards to
     /// it: each a load that waits on the one before, so the two chains are taken in
-    /// lock-step to overlap their cache misses, and nothing else is read on the way. Then
+    /// lock-step to overlap their cache misses, and nothing else is read on the way. With
+    /// jumps ([`LabelView::with_jumps`]) each chain goes two links at a time, the entry in
+    /// between read beside the jump, off the chain. Then
     /// the vertex of every entry reached, through the [`OwnerTable`]: loads independent
     /// of each other, which the processor overlaps freely.
     pub(crate) fn path(&self, s: u32, t: u32, m: Meeting, path: &mut Vec<u32>) -> bool {
@@ -1058,6 +1071,26 @@ impl<'a> LabelView<'a> {
         // nothing the end does not (the walk's length is fixed by the distances, both
         // chains must end on the hub's own entries of one vertex, and the caller checks
         // every step against the edges).
+        // Two links a load while both chains have two to go: the jump's load is the only
+        // one the next waits on; the parent's beside it fills in the entry in between.
+        if !self.jumps.is_empty() {
+            while da > 1 || db > 1 {
+                if da > 1 {
+                    let between = *self.parents.get(ka)?;
+                    ka = *self.jumps.get(ka)? as usize;
+                    da -= 2;
+                    path[hub_at - da as usize - 1] = between;
+                    path[hub_at - da as usize] = u32::try_from(ka).ok()?;
+                }
+                if db > 1 {
+                    let between = *self.parents.get(kb)?;
+                    kb = *self.jumps.get(kb)? as usize;
+                    db -= 2;
+                    path[hub_at + db as usize + 1] = between;
+                    path[hub_at + db as usize] = u32::try_from(kb).ok()?;
+                }
+            }
+        }
         while da > 0 || db > 0 {
             if da > 0 {
                 ka = *self.parents.get(ka)? as usize;
@@ -1084,6 +1117,22 @@ impl<'a> LabelView<'a> {
         }
         (path[0] == s && path[last] == t).then_some(())
     }
+}
+
+/// Fills `jumps` (as long as `parents`) with every entry's link followed twice: the entry
+/// two steps nearer its hub (a hub's own entry links to itself, so it jumps to itself), or
+/// `u32::MAX` where the first link leaves the entries (damaged labels: a walk through it
+/// then stops, as one through the link would). Derived in memory when a graph is served
+/// ([`crate::graph_file::Graph::add_label_jumps`]), never stored: a file cannot make them
+/// disagree with its links.
+pub(crate) fn fill_jumps(parents: &[u32], jumps: &mut [u32]) {
+    jumps
+        .par_iter_mut()
+        .zip(parents.par_iter())
+        .with_min_len(1 << 16)
+        .for_each(|(jump, &parent)| {
+            *jump = parents.get(parent as usize).copied().unwrap_or(u32::MAX);
+        });
 }
 
 /// The checks a reader runs when asked to verify consistency: every list strictly
@@ -1196,6 +1245,12 @@ pub(crate) mod tests {
         LabelView::new(n, &l.offsets, &l.entries, &l.parents, owners).expect("labels present")
     }
 
+    fn jumps(l: &Labels) -> Vec<u32> {
+        let mut jumps = vec![0; l.parents.len()];
+        fill_jumps(&l.parents, &mut jumps);
+        jumps
+    }
+
     fn owners(l: &Labels) -> OwnerTable {
         OwnerTable::new(&l.offsets, l.entries.len())
     }
@@ -1207,6 +1262,8 @@ pub(crate) mod tests {
         let labels = g.build(u64::MAX).expect("labels");
         let table = owners(&labels);
         let v = view(n, &labels, &table);
+        let jumped = jumps(&labels);
+        let vj = v.with_jumps(&jumped);
         check_entries(&v).expect("consistent");
         let adjacency = [g.fwd(), g.rev()];
         let links = links_reference(&labels, adjacency);
@@ -1215,7 +1272,7 @@ pub(crate) mod tests {
             let again = link(&labels.offsets, &labels.entries, adjacency, chunk);
             assert_eq!(again, links, "links in tasks of {chunk} entries");
         }
-        let mut path = Vec::new();
+        let (mut path, mut path_jumped) = (Vec::new(), Vec::new());
         for s in 0..n {
             let truth = g.bfs(s);
             for (t, &want) in truth.iter().enumerate() {
@@ -1223,6 +1280,8 @@ pub(crate) mod tests {
                 assert_eq!(got.map(|m| m.steps()), want, "distance {s} -> {t}");
                 let Some(m) = got else { continue };
                 assert!(v.path(s as u32, t as u32, m, &mut path), "path {s} -> {t}");
+                assert!(vj.path(s as u32, t as u32, m, &mut path_jumped));
+                assert_eq!(path_jumped, path, "the walk with jumps, {s} -> {t}");
                 assert_eq!(path.len() as u32, m.steps() + 1);
                 assert_eq!(
                     (path[0], *path.last().expect("non-empty")),
@@ -1512,14 +1571,23 @@ pub(crate) mod tests {
             }
             let table = owners(&bad);
             let v = view(40, &bad, &table);
+            let jumped = jumps(&bad);
+            let vj = v.with_jumps(&jumped);
             let mut marks = HubMarks::new(40);
+            let mut path_jumped = Vec::new();
             for s in 0..40 {
                 for t in 0..40 {
                     let merged = v.meet(v.lists(s, t));
                     let marked = v.meet_marked(v.lists(s, t), &mut marks);
                     for m in [merged, marked].into_iter().flatten() {
-                        let _ = v.path(s, t, m, &mut path);
+                        let plain = v.path(s, t, m, &mut path);
                         assert!(path.len() <= 2 * 256 + 2);
+                        // The jumps are the links followed twice: the same answer.
+                        let jumped = vj.path(s, t, m, &mut path_jumped);
+                        assert_eq!(jumped, plain, "{s} -> {t}");
+                        if plain {
+                            assert_eq!(path_jumped, path, "{s} -> {t}");
+                        }
                     }
                 }
             }

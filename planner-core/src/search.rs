@@ -599,7 +599,9 @@ pub fn far_pair(g: &Graph, max_steps: u32) -> Option<(u32, u32, u32)> {
 mod tests {
     use super::*;
     use crate::graph_file::test_support::*;
-    use crate::graph_file::{WriteOptions, DEFAULT_CLOSURE_BUDGET, DEFAULT_LABEL_BUDGET};
+    use crate::graph_file::{
+        JumpsSkipped, WriteOptions, DEFAULT_CLOSURE_BUDGET, DEFAULT_LABEL_BUDGET,
+    };
     use schemas::ConfigRecord;
 
     /// A graph with distance labels and closure bitsets within `budget`.
@@ -777,6 +779,53 @@ mod tests {
         let (configs, edges) = random_graph(77, 50, 1, 1, 0.5, 0.0);
         let g = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
         both_ways(&g, |s| check_all_pairs(&g, s));
+    }
+
+    /// Label jumps (the links followed twice) change how a plan is read, not which: every
+    /// pair gets the same plan with them as without, on short and on long plans.
+    #[test]
+    fn label_jumps_give_the_same_plans() {
+        let mut chain = random_graph(5, 200, 1, 1, 0.0, 0.0).0;
+        chain.iter_mut().for_each(|c| c.base_face = 0);
+        let mut chain_edges: Vec<(u32, u32)> = (0..199).map(|i| (i, i + 1)).collect();
+        chain_edges.extend((10..200).step_by(13).map(|i| (i, i - 10)));
+        chain_edges.sort_unstable();
+        let mut cases = vec![(chain, chain_edges)];
+        cases.extend((40..44u64).map(|seed| random_graph(seed, 70, 2, 4, 0.1, 0.03)));
+        for (configs, edges) in cases {
+            let plain = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
+            let mut jumped = graph(&configs, &edges, DEFAULT_CLOSURE_BUDGET);
+            assert!(matches!(
+                jumped.add_label_jumps(Some(64)),
+                Err(JumpsSkipped::OverMemory { available: 64, .. })
+            ));
+            assert_eq!(jumped.label_jumps_bytes(), 0, "refused: nothing taken");
+            let bytes = jumped.add_label_jumps(None).expect("jumps");
+            assert!(bytes > 0 && bytes.is_multiple_of(4));
+            assert_eq!(
+                jumped.add_label_jumps(Some(0)).ok(),
+                Some(bytes),
+                "asked again"
+            );
+            assert_eq!(jumped.label_jumps_bytes(), bytes);
+            let (mut a, mut b) = (Searcher::new(&plain), Searcher::new(&jumped));
+            let n = plain.len() as u32;
+            let mut longest = 0;
+            for from in 0..n {
+                for to in 0..n {
+                    let (pa, pb) = (a.plan(from, to, None), b.plan(from, to, None));
+                    assert_eq!(pa, pb, "{from} -> {to}");
+                    longest = longest.max(pa.map_or(0, |p| p.steps()));
+                }
+            }
+            assert!(longest >= 3, "plans long enough to jump");
+        }
+        let g = graph_with(&[], &[], DEFAULT_CLOSURE_BUDGET, 0);
+        let mut g = g;
+        assert!(matches!(
+            g.add_label_jumps(None),
+            Err(JumpsSkipped::NoLabels)
+        ));
     }
 
     #[test]

@@ -196,6 +196,9 @@ pub struct LoadtestReport {
     pub library_p50_us: f64,
     /// The library's own time, 99th percentile.
     pub library_p99_us: f64,
+    /// Whether the library read plans with label jumps, as `planner serve` does where
+    /// they fit ([`planner_core::graph_file::Graph::add_label_jumps`], the same rule).
+    pub library_label_jumps: bool,
     /// Requests answered wrongly: a status other than the library's, or another path (plan
     /// phase), or a malformed/short reply (either phase).
     pub errors: u64,
@@ -590,7 +593,10 @@ pub fn run(cfg: &LoadtestConfig) -> Result<LoadtestReport, LoadtestError> {
         .clone()
         .or(info.graph_path.clone())
         .ok_or(LoadtestError::NoGraphPath)?;
-    let graph = Graph::open(&path)?;
+    let mut graph = Graph::open(&path)?;
+    let library_label_jumps = graph
+        .add_label_jumps(planner_core::budget::available_memory())
+        .is_ok();
     if graph.graph_hash() != info.graph_hash {
         return Err(LoadtestError::HashMismatch {
             server: info.graph_hash,
@@ -641,6 +647,7 @@ pub fn run(cfg: &LoadtestConfig) -> Result<LoadtestReport, LoadtestError> {
         echo_max_us: e.map_or(0.0, |e| e.latency.max_us),
         library_p50_us: library.p50_us,
         library_p99_us: library.p99_us,
+        library_label_jumps,
         errors: plan.errors + e.map_or(0, |e| e.errors),
         wrong_answers: plan.wrong,
         lost: plan.lost + e.map_or(0, |e| e.lost),
@@ -688,8 +695,14 @@ impl LoadtestReport {
             self.echo_qps, self.echo_p50_us, self.echo_p99_us, self.echo_p999_us, self.echo_max_us
         );
         s += &format!(
-            "library alone (no IPC): p50 {:.2} us   p99 {:.2} us\n",
-            self.library_p50_us, self.library_p99_us
+            "library alone (no IPC{}): p50 {:.2} us   p99 {:.2} us\n",
+            if self.library_label_jumps {
+                ", label jumps"
+            } else {
+                ""
+            },
+            self.library_p50_us,
+            self.library_p99_us
         );
         s += &format!(
             "errors: {} (wrong answers {}), lost: {}\n",

@@ -11,8 +11,9 @@
 use std::os::unix::fs::MetadataExt;
 use std::path::Path;
 
+use planner_core::budget::{available_memory, human_bytes};
 use planner_core::capture::{CaptureError, CaptureIndex};
-use planner_core::graph_file::{Graph, GraphFileError, OpenOptions};
+use planner_core::graph_file::{Graph, GraphFileError, JumpsSkipped, OpenOptions};
 
 /// What identifies the content of a file without reading it: a rename, a copy over it, a
 /// truncation or a write change at least one of these.
@@ -80,15 +81,20 @@ pub struct Served {
     pub captures: CaptureIndex,
     /// The file's stamp when it was read (`None` if it could not be taken).
     pub stamp: Option<FileStamp>,
+    /// What became of the label jumps: the bytes they take, or why the graph has none;
+    /// `None` when they were not asked for.
+    pub jumps: Option<Result<u64, JumpsSkipped>>,
 }
 
 impl Served {
-    /// Reads, validates and indexes the graph file at `path`.
-    pub fn load(path: &Path) -> Result<Served, LoadError> {
+    /// Reads, validates and indexes the graph file at `path`, and adds label jumps if
+    /// asked and they fit in the memory left ([`Graph::add_label_jumps`]).
+    pub fn load(path: &Path, label_jumps: bool) -> Result<Served, LoadError> {
         // The stamp before the read: a change during the read then shows as a new stamp,
         // and the next look reloads.
         let stamp = FileStamp::of(path);
-        let graph = Graph::load(path, &OpenOptions::default())?;
+        let mut graph = Graph::load(path, &OpenOptions::default())?;
+        let jumps = label_jumps.then(|| graph.add_label_jumps(available_memory()));
         let captures = CaptureIndex::new(&graph).map_err(|source| LoadError::Index {
             path: path.display().to_string(),
             source,
@@ -97,6 +103,22 @@ impl Served {
             graph,
             captures,
             stamp,
+            jumps,
         })
+    }
+
+    /// Logs what became of the label jumps, when there is something to say: their size,
+    /// or why a graph with labels has none.
+    pub fn report_jumps(&self) {
+        match &self.jumps {
+            Some(Ok(bytes)) => tracing::info!(
+                size = %human_bytes(*bytes),
+                "label jumps added: plans are read off the labels two links at a time"
+            ),
+            Some(Err(JumpsSkipped::NoLabels)) | None => {}
+            Some(Err(why)) => tracing::warn!(
+                "no label jumps ({why}): plans are read off the labels one link at a time"
+            ),
+        }
     }
 }

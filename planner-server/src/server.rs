@@ -88,6 +88,20 @@ pub struct ServerConfig {
     pub graph: PathBuf,
     /// The iceoryx2 service name.
     pub service: String,
+    /// Whether each graph served gets label jumps when they fit
+    /// ([`planner_core::graph_file::Graph::add_label_jumps`]; on unless turned off).
+    pub label_jumps: bool,
+}
+
+impl ServerConfig {
+    /// Serving `graph` on `service`, with label jumps where they fit.
+    pub fn new(graph: PathBuf, service: String) -> ServerConfig {
+        ServerConfig {
+            graph,
+            service,
+            label_jumps: true,
+        }
+    }
 }
 
 /// Flags set from outside the loop (signal handlers, tests).
@@ -124,8 +138,8 @@ pub struct ServerStats {
 }
 
 /// Reads, validates and indexes a graph file for serving, with the path in the error.
-pub fn load_graph(path: &Path) -> Result<Served, ServerError> {
-    Served::load(path).map_err(|source| ServerError::Graph {
+pub fn load_graph(path: &Path, label_jumps: bool) -> Result<Served, ServerError> {
+    Served::load(path, label_jumps).map_err(|source| ServerError::Graph {
         path: path.to_path_buf(),
         source: Box::new(source),
     })
@@ -173,15 +187,17 @@ struct Loading {
 }
 
 impl Loading {
-    fn start(path: &Path) -> Loading {
+    fn start(path: &Path, label_jumps: bool) -> Loading {
         let (tx, rx) = mpsc::channel();
         let on_failure = tx.clone();
         let path = path.to_path_buf();
         let spawned = std::thread::Builder::new()
             .name("graph-reload".into())
             .spawn(move || {
-                let _ = tx
-                    .send(Served::load(&path).map_err(|e| format!("reload failed: {}", e.chain())));
+                let _ = tx.send(
+                    Served::load(&path, label_jumps)
+                        .map_err(|e| format!("reload failed: {}", e.chain())),
+                );
             });
         if let Err(e) = spawned {
             // No thread, no reload: reported like any failed one.
@@ -200,7 +216,12 @@ impl PlannerServer {
     /// Loads the graph, cleans up after dead nodes, and creates the service and server port.
     pub fn start(mut config: ServerConfig) -> Result<PlannerServer, ServerError> {
         // The graph first: a bad file must not leave a service behind.
-        let served = load_graph(&config.graph)?;
+        let served = load_graph(&config.graph, config.label_jumps)?;
+        served.report_jumps();
+        let reloads = Reloads {
+            label_jumps: config.label_jumps,
+            ..Reloads::default()
+        };
         // Absolute (symlinks kept, so a re-pointed link is followed on reload) because
         // clients read the path from Info replies, from another working directory.
         if let Ok(abs) = std::path::absolute(&config.graph) {
@@ -243,7 +264,7 @@ impl PlannerServer {
                 ..ServerStats::default()
             },
             queue: VecDeque::new(),
-            reloads: Reloads::default(),
+            reloads,
             generation: 0,
             idle_wait: IDLE_WAIT,
         })
@@ -290,6 +311,7 @@ impl PlannerServer {
                         hash = format_args!("{:016x}", g.graph_hash()),
                         "reloaded graph"
                     );
+                    self.served.report_jumps();
                     let mut ctx = Ctx::new(
                         &self.served,
                         self.generation,
@@ -346,6 +368,8 @@ struct Reloads {
     loading: Option<Loading>,
     /// The file's stamp when it last changed under us and a reload was started for it.
     changed: Option<FileStamp>,
+    /// Whether a reloaded graph gets label jumps ([`ServerConfig::label_jumps`]).
+    label_jumps: bool,
 }
 
 /// How often the loop looks whether the graph file changed.
@@ -498,7 +522,7 @@ impl<'g> Ctx<'g> {
     fn ask_reload(&mut self, active: Option<Active>) {
         match self.reloads.loading {
             None => {
-                let mut loading = Loading::start(self.path);
+                let mut loading = Loading::start(self.path, self.reloads.label_jumps);
                 loading.waiting.extend(active);
                 self.reloads.loading = Some(loading);
             }
@@ -521,7 +545,7 @@ impl<'g> Ctx<'g> {
         };
         let done = self.reloads.loading.take()?;
         if done.again {
-            let mut next = Loading::start(self.path);
+            let mut next = Loading::start(self.path, self.reloads.label_jumps);
             next.waiting = done.next_waiting;
             self.reloads.loading = Some(next);
         }

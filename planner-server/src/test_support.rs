@@ -107,10 +107,7 @@ impl ServerThread {
     pub fn start(graph: &Path, service: &str, idle_wait: Duration) -> ServerThread {
         let control = ServerControl::default();
         let (tx, rx) = mpsc::channel();
-        let config = ServerConfig {
-            graph: graph.to_path_buf(),
-            service: service.to_string(),
-        };
+        let config = ServerConfig::new(graph.to_path_buf(), service.to_string());
         let thread = {
             let control = control.clone();
             std::thread::spawn(move || {

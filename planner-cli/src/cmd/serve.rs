@@ -18,6 +18,11 @@ pub struct ServeArgs {
     /// The iceoryx2 service name to serve on.
     #[arg(long, value_name = "NAME", default_value = DEFAULT_SERVICE)]
     pub service: String,
+    /// Read plans off the labels one link at a time, without label jumps (4 bytes of
+    /// memory a label entry, added when they take at most a quarter of the memory
+    /// available; the log says which).
+    #[arg(long)]
+    pub no_label_jumps: bool,
 }
 
 /// Runs `planner serve`: SIGINT/SIGTERM stop it cleanly, SIGHUP reloads the graph file.
@@ -41,8 +46,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         .context("cannot install SIGHUP handler")?;
 
     let config = ServerConfig {
-        graph: args.graph.clone(),
-        service: args.service.clone(),
+        label_jumps: !args.no_label_jumps,
+        ..ServerConfig::new(args.graph.clone(), args.service.clone())
     };
     let server = PlannerServer::start(config)?;
     let g = server.graph();

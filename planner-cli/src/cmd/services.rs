@@ -100,7 +100,7 @@ fn spawn(
 pub fn planner(graph: PathBuf, service: String) -> Result<Service> {
     let control = ServerControl::default();
     spawn("planner server", control.shutdown.clone(), move |ready| {
-        let server = PlannerServer::start(ServerConfig { graph, service })?;
+        let server = PlannerServer::start(ServerConfig::new(graph, service))?;
         ready();
         server.run(&control);
         Ok(())

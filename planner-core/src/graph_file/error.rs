@@ -1,6 +1,8 @@
-//! Why a graph file could not be written or opened.
+//! Why a graph file could not be written or opened, and why a graph was left without an
+//! index it could have had in memory.
 
 use super::format::BYTE_ORDER_MARK;
+use crate::budget::human_bytes;
 use std::io;
 use std::path::PathBuf;
 
@@ -123,6 +125,35 @@ pub enum GraphFileError {
         path: PathBuf,
         /// What is wrong with the input.
         reason: String,
+    },
+}
+
+/// Why a graph was left without label jumps ([`super::Graph::add_label_jumps`]); it
+/// answers as before, reading a plan off the labels one link at a time.
+#[derive(thiserror::Error, Debug)]
+pub enum JumpsSkipped {
+    /// The file has no distance labels to jump along.
+    #[error("the graph has no distance labels")]
+    NoLabels,
+    /// They would take more of the memory available than they may.
+    #[error(
+        "they would take {}, more than a quarter of the {} available",
+        human_bytes(*need),
+        human_bytes(*available)
+    )]
+    OverMemory {
+        /// Bytes they would take (4 a label entry).
+        need: u64,
+        /// Bytes available when asked.
+        available: u64,
+    },
+    /// The memory for them could not be had.
+    #[error("cannot allocate {} for them: {error}", human_bytes(*need))]
+    Alloc {
+        /// Bytes asked for.
+        need: u64,
+        /// What the system said.
+        error: io::Error,
     },
 }
 

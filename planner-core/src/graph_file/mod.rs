@@ -49,7 +49,7 @@ pub use build::{
     write_graph, write_graph_with, write_graph_with_progress, WriteOptions, WriteSummary,
     DEFAULT_CLOSURE_BUDGET, DEFAULT_LABEL_BUDGET,
 };
-pub use error::GraphFileError;
+pub use error::{GraphFileError, JumpsSkipped};
 pub use format::{source_hash, FORMAT_VERSION, MAGIC, SECTION_ALIGN};
 pub use open::{Graph, OpenOptions};
 pub use write::remove_temp_files;

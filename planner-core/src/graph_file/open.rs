@@ -7,8 +7,8 @@
 
 use super::format::{Kind, SccInfo, WccInfo, NO_CLOSURE, SECTION_COUNT};
 use super::validate::validate;
-use super::{GraphFileError, GraphMeta};
-use crate::labels::{LabelView, OwnerTable};
+use super::{GraphFileError, GraphMeta, JumpsSkipped};
+use crate::labels::{self, LabelView, OwnerTable};
 use bytemuck::Pod;
 use schemas::ConfigRecord;
 use std::fs::File;
@@ -99,6 +99,8 @@ pub struct Graph {
     /// Which label list each 64th label entry is in (empty without labels): the walk
     /// that reads a plan off the labels finds the vertex of an entry with it.
     label_owners: OwnerTable,
+    /// [`Graph::add_label_jumps`]'s links followed twice, one `u32` a label entry.
+    label_jumps: Option<memmap2::MmapMut>,
 }
 
 impl std::fmt::Debug for Graph {
@@ -110,6 +112,7 @@ impl std::fmt::Debug for Graph {
             .field("num_sccs", &self.num_sccs)
             .field("num_wccs", &self.num_wccs)
             .field("graph_hash", &format_args!("{:#018x}", self.graph_hash))
+            .field("label_jumps_bytes", &self.label_jumps_bytes())
             .finish()
     }
 }
@@ -213,12 +216,7 @@ impl Graph {
             // An empty anonymous map is refused by the kernel; the validation names it.
             return Graph::from_bytes(&[], path, opts);
         }
-        let mut copy = memmap2::MmapOptions::new()
-            .len(len)
-            .map_anon()
-            .map_err(io("cannot allocate memory for"))?;
-        #[cfg(target_os = "linux")]
-        let _ = copy.advise(memmap2::Advice::HugePage);
+        let mut copy = huge_anon(len).map_err(io("cannot allocate memory for"))?;
         // Exactly the length seen at open: a file that grows meanwhile is cut, one that
         // shrinks leaves zeros; either fails the checks below.
         let mut filled = 0;
@@ -273,6 +271,7 @@ impl Graph {
             largest_scc: v.largest_scc,
             sections: v.sections,
             label_owners: OwnerTable::default(),
+            label_jumps: None,
         };
         let entries: &[u32] = graph.view(Kind::LabelEntries);
         graph.label_owners = OwnerTable::new(graph.view(Kind::LabelOffsets), entries.len());
@@ -446,6 +445,41 @@ impl Graph {
             self.view(Kind::LabelParents),
             &self.label_owners,
         )
+        .map(|view| match &self.label_jumps {
+            Some(jumps) => view.with_jumps(bytemuck::cast_slice(&jumps[..])),
+            None => view,
+        })
+    }
+
+    /// Adds label jumps: every label entry's link followed twice, so that reading a plan
+    /// off the labels waits on half as many loads, one after another (docs/performance.md,
+    /// "Path queries"). They take 4 bytes a label entry of this process's own memory
+    /// (advised for huge pages) and are derived from the file's links, never stored.
+    /// Refused, the graph left as it was, when it has no labels, when they would take more
+    /// than a quarter of `available` bytes (`None`: unknown, not checked), or when the
+    /// memory cannot be had. Returns the bytes they take; asked again, the same.
+    pub fn add_label_jumps(&mut self, available: Option<u64>) -> Result<u64, JumpsSkipped> {
+        if self.label_jumps.is_some() {
+            return Ok(self.label_jumps_bytes());
+        }
+        let parents: &[u32] = self.view(Kind::LabelParents);
+        if !self.has_labels() || parents.is_empty() {
+            return Err(JumpsSkipped::NoLabels);
+        }
+        let need = (parents.len() * 4) as u64;
+        if let Some(available) = available.filter(|&a| need > a / 4) {
+            return Err(JumpsSkipped::OverMemory { need, available });
+        }
+        let mut map =
+            huge_anon(parents.len() * 4).map_err(|error| JumpsSkipped::Alloc { need, error })?;
+        labels::fill_jumps(parents, bytemuck::cast_slice_mut(&mut map[..]));
+        self.label_jumps = Some(map);
+        Ok(need)
+    }
+
+    /// Bytes the label jumps take ([`Graph::add_label_jumps`]); 0 without them.
+    pub fn label_jumps_bytes(&self) -> u64 {
+        self.label_jumps.as_ref().map_or(0, |m| m.len() as u64)
     }
 
     /// Whether the file has distance labels, which answer plans without a search.
@@ -502,9 +536,20 @@ fn csr_list<'a>(off: &[u64], tgt: &'a [u32], id: u32) -> &'a [u32] {
     }
 }
 
+/// `len` bytes (more than 0) of zeroed anonymous memory, advised for huge pages: what a
+/// graph's random reads want (the TLB misses of small pages cost about a fifth of a
+/// labelled plan's time: docs/performance.md, "Path queries").
+fn huge_anon(len: usize) -> io::Result<memmap2::MmapMut> {
+    let map = memmap2::MmapOptions::new().len(len).map_anon()?;
+    #[cfg(target_os = "linux")]
+    let _ = map.advise(memmap2::Advice::HugePage);
+    Ok(map)
+}
+
 /// Memory a [`Graph::load`] of a `file_len`-byte file takes: the copy, and a sixty-fourth
 /// more for what is built on it (the labels' owner table is a 128th of the labels; the
-/// server's capture index is smaller still).
+/// server's capture index is smaller still). Label jumps are asked for apart
+/// ([`Graph::add_label_jumps`]).
 pub(crate) fn load_bytes(file_len: u64) -> u64 {
     file_len.saturating_add(file_len / 64)
 }

@@ -97,10 +97,10 @@ fn plan_walk(graph: &Graph, a: u32, rng: &mut rand::rngs::StdRng) -> u32 {
 #[test]
 fn distance_labels_agree_with_bfs_on_the_default_graph() {
     // The shared default graph, written here with its labels (about 8 s on two cores).
-    let (_dir, graph, summary) = written(&common::default_graph().built);
+    let (dir, graph, summary) = written(&common::default_graph().built);
     assert_eq!(summary.labels_skipped, None, "the default graph has labels");
     assert!(graph.has_labels() && graph.num_label_entries() as u64 == summary.label_entries);
-    let (reachable, longest) = labels_against_bfs(&graph, 30);
+    let (reachable, longest) = labels_against_bfs(&dir.path().join("test.graph"), 30);
     assert!(
         reachable > 10_000 && longest >= 9,
         "{reachable} reachable, longest {longest}"
@@ -117,16 +117,22 @@ fn labels_agree_with_bfs_on_a_given_graph() {
     let path = std::env::var_os("PLANNER_CHECK_GRAPH").expect("PLANNER_CHECK_GRAPH");
     let graph = Graph::open(std::path::Path::new(&path)).expect("open");
     assert!(graph.has_labels(), "{path:?} has no labels");
-    let (reachable, longest) = labels_against_bfs(&graph, 10);
+    drop(graph);
+    let (reachable, longest) = labels_against_bfs(std::path::Path::new(&path), 10);
     eprintln!("{path:?}: {reachable} reachable pairs checked, the longest {longest} steps");
     assert!(reachable > 0, "no reachable pair among the sampled sources");
 }
 
-/// Every target of `sources` sampled sources: the labels' plan is a path as long as the
-/// BFS distance (or there is none, and BFS reaches nothing either), and every 97th
-/// agrees in length with the bidirectional search. Returns the reachable pairs checked
-/// and the longest plan.
-fn labels_against_bfs(graph: &Graph, sources: usize) -> (usize, usize) {
+/// Every target of `sources` sampled sources of the graph file at `path`: the labels'
+/// plan is a path as long as the BFS distance (or there is none, and BFS reaches nothing
+/// either), read with label jumps it is the same plan, read off the labels (not found by
+/// the search a failed walk falls back to), and every 97th agrees in length with the
+/// bidirectional search. Returns the reachable pairs checked and the longest plan.
+fn labels_against_bfs(path: &std::path::Path, sources: usize) -> (usize, usize) {
+    let graph = &Graph::open(path).expect("open");
+    let mut jumped = Graph::open(path).expect("open");
+    jumped.add_label_jumps(None).expect("label jumps");
+    let mut jumping = Searcher::new(&jumped);
     let n = graph.num_configs();
     let mut labels = Searcher::new(graph);
     let mut search = Searcher::new(graph);
@@ -156,6 +162,13 @@ fn labels_against_bfs(graph: &Graph, sources: usize) -> (usize, usize) {
                         .path
                         .windows(2)
                         .all(|w| graph.successors(w[0]).binary_search(&w[1]).is_ok()));
+                    let mut shown = None;
+                    let q = jumping.plan_with(s, t, None, |p| shown = Some(p.to_vec()));
+                    assert_eq!(q.as_ref(), Ok(&p), "{s} -> {t} with jumps");
+                    assert!(
+                        s == t || shown.as_ref() == Some(&p.path),
+                        "{s} -> {t}: read off"
+                    );
                     reachable += 1;
                     longest = longest.max(p.steps());
                     if reachable % 97 == 0 {

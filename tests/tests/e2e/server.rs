@@ -108,12 +108,15 @@ fn spawn(args: &[&str], dir: &Path, tag: &str) -> Proc {
 }
 
 pub(crate) fn start_server(graph: &Path, service: &str, dir: &Path) -> Proc {
+    start_server_with(graph, service, dir, &[], "server")
+}
+
+/// [`start_server`] with more arguments, its standard error in a file named by `tag`.
+fn start_server_with(graph: &Path, service: &str, dir: &Path, more: &[&str], tag: &str) -> Proc {
     let graph = graph.to_str().expect("utf-8 path");
-    let mut p = spawn(
-        &["serve", "--graph", graph, "--service", service],
-        dir,
-        "server",
-    );
+    let mut args = vec!["serve", "--graph", graph, "--service", service];
+    args.extend(more);
+    let mut p = spawn(&args, dir, tag);
     // Ready once a client can connect (the server creates its port after mapping the file).
     let start = Instant::now();
     loop {
@@ -1037,6 +1040,35 @@ fn a_sleeping_server_waits_on_the_processor_of_its_last_client() {
     })
     .join()
     .expect("the client thread");
+}
+
+/// A server adds label jumps to a graph with labels and says so, unless told not to; its
+/// plans are the library's either way (the library here reads without jumps).
+#[test]
+fn a_server_adds_label_jumps_unless_told_not_to() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("g.graph");
+    let graph = write_synth(&path, 5, 300, 100.0);
+    assert!(graph.has_labels());
+    let mut searcher = Searcher::new(&graph);
+    for (more, tag, jumps) in [
+        (&[][..], "with", true),
+        (&["--no-label-jumps"][..], "without", false),
+    ] {
+        let service = unique_service(tag);
+        let server = start_server_with(&path, &service, dir.path(), more, tag);
+        let mut client = connect(&service);
+        for (a, b) in [(0, 1), (3, 250), (17, 120), (299, 4)] {
+            compare_plan(&mut client, &mut searcher, a, b, None);
+        }
+        assert_eq!(
+            server.stderr().contains("label jumps added"),
+            jumps,
+            "{tag}: {}",
+            server.stderr()
+        );
+    }
 }
 
 /// Allows thread `tid` (of any process) processor `cpu` only, as `taskset -p` would.
