@@ -86,6 +86,12 @@ impl FollowClient {
         }
     }
 
+    /// The processor the thread confined itself to, plus one ([`current_cpu_hint`]'s
+    /// form); 0 while it is not confined.
+    pub fn confined_hint(&self) -> u32 {
+        self.own.get().map_or(0, |(_, cpu)| cpu as u32 + 1)
+    }
+
     /// Whether the thread is confined to one processor now.
     #[cfg(test)]
     fn confined(&self) -> bool {

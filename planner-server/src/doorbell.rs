@@ -21,10 +21,13 @@
 //! | 12     | `seq`      | the futex word: every ring adds one |
 //! | 16     | `name_len` | bytes of the service name |
 //! | 20     | `name`     | the service name (at most [`MAX_NAME`] bytes) |
+//! | 320    | `sleeps_on` | the processor a sleeping server waits on, plus one; 0 for any (a hint) |
 //!
 //! A server that stops while clients remain keeps the file (they keep it mapped, and the
 //! next server on the service reuses it, so that they ring it); one that stops alone
-//! removes it ([`crate::wake::ServerWake`]). A client never writes anything but `seq`. A starting
+//! removes it ([`crate::wake::ServerWake`]). A client never writes anything but `seq`.
+//! `sleeps_on` is on a cache line of its own (the clients read `sleepers` on every
+//! request) and was zero in files of servers before it: 0 means any processor. A starting
 //! server counts no sleepers: one killed asleep would otherwise make every client ring
 //! (a system call) on every request; there is one live server a service, so no sleeper
 //! is really forgotten.
@@ -45,6 +48,7 @@ pub const VERSION: u32 = 1;
 /// The longest service name a doorbell holds (iceoryx2's own limit is 255 bytes).
 pub const MAX_NAME: usize = 256;
 const NAME_AT: usize = 20;
+const SLEEPS_ON_AT: usize = 320;
 const FILE_LEN: usize = 4096;
 
 /// Why a doorbell could not be set up.
@@ -140,6 +144,7 @@ impl Doorbell {
             bell.word(0).store(MAGIC, Ordering::Release);
         }
         bell.word(8).store(0, Ordering::SeqCst);
+        bell.set_sleeps_on(0);
         Ok(bell)
     }
 
@@ -221,6 +226,23 @@ impl Doorbell {
     /// How many servers block (or are about to) on this doorbell.
     pub fn sleepers(&self) -> u32 {
         self.word(8).load(Ordering::SeqCst)
+    }
+
+    /// The processor (plus one) the sleeping server waits on; 0 if it may run on any. A
+    /// hint, as fresh as the server's last way to sleep.
+    pub fn sleeps_on(&self) -> u32 {
+        self.word(SLEEPS_ON_AT).load(Ordering::Relaxed)
+    }
+
+    /// How many times the doorbell has been rung (wrapping): what a test or a diagnosis
+    /// counts wake-ups by.
+    pub fn rings(&self) -> u32 {
+        self.word(12).load(Ordering::SeqCst)
+    }
+
+    /// The server says which processor (plus one, 0 for any) it waits on.
+    pub fn set_sleeps_on(&self, cpu_hint: u32) {
+        self.word(SLEEPS_ON_AT).store(cpu_hint, Ordering::Relaxed);
     }
 
     /// Wakes every server waiting on the doorbell (one system call), and makes the wait of
@@ -346,6 +368,15 @@ mod tests {
         let server = Doorbell::create(&service).unwrap();
         let client = Doorbell::open(&service).unwrap();
         assert_eq!(client.sleepers(), 0);
+        assert_eq!(client.sleeps_on(), 0, "any processor until the server says");
+        server.set_sleeps_on(2);
+        assert_eq!(client.sleeps_on(), 2);
+        let rings = client.rings();
+        client.ring();
+        assert_eq!(client.rings(), rings.wrapping_add(1));
+        // A server starting on the file says nothing yet.
+        drop(Doorbell::create(&service).unwrap());
+        assert_eq!(client.sleeps_on(), 0);
         let seq = server.going_to_sleep();
         assert_eq!(client.sleepers(), 1);
         server.woke();

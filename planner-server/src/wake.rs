@@ -45,8 +45,11 @@
 //! reads the doorbell's count of sleepers and rings it if that is not zero (one
 //! `FUTEX_WAKE`). (It also looks just before sending, and if the server sleeps, rings at
 //! once, so that the server's wake-up overlaps the writing of the request; a server woken
-//! by a ring polls for [`NOTIFIED_GRACE`] before it may block again. That is an
-//! optimisation: the argument below rests on the look after sending alone.)
+//! by a ring polls for [`NOTIFIED_GRACE`] before it may block again. Not when the server
+//! sleeps on the client's own processor (the doorbell's `sleeps_on`): it cannot run
+//! before the client yields, so that ring would overlap nothing and cost a second one
+//! after sending. That is an optimisation: the argument below rests on the look after
+//! sending alone.)
 //!
 //! Clients in other languages, and a Rust client that cannot open the doorbell, use the
 //! iceoryx2 services instead: they read the published state and notify `S/wake/server`
@@ -485,6 +488,7 @@ impl ServerWake {
         }
         // Off the loaded path: the server has been idle for a millisecond.
         self.follow.before_blocking();
+        self.doorbell.set_sleeps_on(self.follow.confined_hint());
         let slept = match self.doorbell.wait(seq, timeout) {
             Rung::Rang => Slept::Notified,
             Rung::TimedOut => Slept::TimedOut,
@@ -852,9 +856,21 @@ impl ClientWake {
     }
 
     /// Call just before sending a request: if the server sleeps, notifies it already, so
-    /// that its wake-up (tens of microseconds) overlaps the sending; returns whether it
-    /// did. An optimisation only: [`ClientWake::sent`] is what no wake-up can get past.
+    /// that its wake-up (tens of microseconds) overlaps the sending, unless it sleeps on
+    /// this client's processor; returns whether it sleeps. An optimisation only:
+    /// [`ClientWake::sent`] is what no wake-up can get past.
     pub fn sending(&mut self) -> bool {
+        // A server asleep on this client's processor cannot run before the client yields,
+        // so ringing now overlaps nothing, and the look after sending would ring again
+        // (the server has not run to leave the sleepers): that look alone rings.
+        if let Some(bell) = &self.doorbell {
+            if bell.sleepers() > 0
+                && bell.sleeps_on() != 0
+                && bell.sleeps_on() == current_cpu_hint()
+            {
+                return true;
+            }
+        }
         self.wake_if_sleeping()
     }
 

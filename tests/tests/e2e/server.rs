@@ -1098,6 +1098,52 @@ fn await_allowed(pid: u32, want: &[usize]) -> Vec<usize> {
     now
 }
 
+/// A client on the processor its server sleeps on rings once, after sending: the server
+/// cannot run before the client yields, so a ring before sending would overlap nothing
+/// and the look after it would ring again.
+#[test]
+fn a_client_beside_its_sleeping_server_rings_once() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("g.graph");
+    write_synth(&path, 3, 200, 100.0);
+    let service = unique_service("beside");
+    let server = start_server(&path, &service, dir.path());
+    let pid = server.pid();
+    let own = process_cpus(pid);
+    let mine = allowed_cpus(std::process::id(), std::process::id());
+    let shared: Vec<usize> = mine.into_iter().filter(|c| own.contains(c)).collect();
+    if shared.len() < 2 {
+        eprintln!("skipped: the server does not follow its client with one processor");
+        return;
+    }
+    let cpu = shared[shared.len() - 1];
+    std::thread::spawn(move || {
+        let bell = planner_server::doorbell::Doorbell::open(&service).expect("the doorbell");
+        let mut client = connect(&service);
+        run_this_thread_on(cpu);
+        for round in 0..5 {
+            client.info().expect("info");
+            assert_eq!(
+                await_allowed(pid, &[cpu]),
+                vec![cpu],
+                "following the client"
+            );
+            let start = Instant::now();
+            let asleep_here = || bell.sleepers() > 0 && bell.sleeps_on() == cpu as u32 + 1;
+            while !asleep_here() && start.elapsed() < Duration::from_secs(5) {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            assert!(asleep_here(), "round {round}: asleep on {cpu}");
+            let rings = bell.rings();
+            client.info().expect("info");
+            assert_eq!(bell.rings().wrapping_sub(rings), 1, "round {round}: rings");
+        }
+    })
+    .join()
+    .expect("the client thread");
+}
+
 /// A processor set given to a sleeping server from outside (an operator's `taskset -p`)
 /// is what it keeps, rather than the set it had before it followed its client.
 #[test]
