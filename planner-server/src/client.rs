@@ -384,6 +384,12 @@ impl PlannerClient {
         if self.wake.sent() || asleep {
             self.server_wakeups += 1;
         }
+        // A server woken on this processor runs only once this client yields: yielding
+        // before the first look lets it start at once, where the look (cold after a long
+        // sleep) would come first.
+        if asleep && self.wake.server_beside() {
+            std::thread::yield_now();
+        }
         let mut backoff = Backoff::new(if asleep {
             BackoffPolicy::CLIENT_YIELDING
         } else {

@@ -892,6 +892,15 @@ impl ClientWake {
         true
     }
 
+    /// Whether the server sleeps (or slept last) on this client's processor, as its
+    /// doorbell says; `false` without a doorbell.
+    pub fn server_beside(&self) -> bool {
+        self.doorbell.as_ref().is_some_and(|bell| {
+            let on = bell.sleeps_on();
+            on != 0 && on == current_cpu_hint()
+        })
+    }
+
     /// Whether this client wakes the server by its doorbell (else by the event).
     pub fn has_doorbell(&self) -> bool {
         self.doorbell.is_some()
