@@ -863,13 +863,8 @@ impl ClientWake {
         // A server asleep on this client's processor cannot run before the client yields,
         // so ringing now overlaps nothing, and the look after sending would ring again
         // (the server has not run to leave the sleepers): that look alone rings.
-        if let Some(bell) = &self.doorbell {
-            if bell.sleepers() > 0
-                && bell.sleeps_on() != 0
-                && bell.sleeps_on() == current_cpu_hint()
-            {
-                return true;
-            }
+        if self.server_beside() && self.doorbell.as_ref().is_some_and(|b| b.sleepers() > 0) {
+            return true;
         }
         self.wake_if_sleeping()
     }

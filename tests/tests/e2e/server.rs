@@ -994,17 +994,21 @@ fn process_cpus(pid: u32) -> Vec<usize> {
 
 /// Confines the calling thread to processor `cpu`.
 fn run_this_thread_on(cpu: usize) {
-    // SAFETY: a zeroed set is valid; `cpu` is one the kernel listed for this process.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        libc::CPU_SET(cpu, &mut set);
-        let size = std::mem::size_of::<libc::cpu_set_t>();
-        assert_eq!(
-            libc::sched_setaffinity(0, size, &set),
-            0,
-            "cannot move to {cpu}"
-        );
-    }
+    move_thread_to(0, cpu);
+}
+
+/// A `planner serve` of a small synthetic graph on a service named by `tag`, and the
+/// processors it and this test process share (those it can follow a client to).
+fn serve_to_follow(tag: &str) -> (tempfile::TempDir, Proc, String, Vec<usize>) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("g.graph");
+    write_synth(&path, 3, 200, 100.0);
+    let service = unique_service(tag);
+    let server = start_server(&path, &service, dir.path());
+    let own = process_cpus(server.pid());
+    let mine = allowed_cpus(std::process::id(), std::process::id());
+    let shared = mine.into_iter().filter(|c| own.contains(c)).collect();
+    (dir, server, service, shared)
 }
 
 /// A sleeping server waits on the processor its last client sent from (where that
@@ -1013,16 +1017,10 @@ fn run_this_thread_on(cpu: usize) {
 #[test]
 fn a_sleeping_server_waits_on_the_processor_of_its_last_client() {
     let _serial = serial();
-    let dir = tempfile::tempdir().expect("tempdir");
-    let path = dir.path().join("g.graph");
-    write_synth(&path, 3, 200, 100.0);
-    let service = unique_service("follow");
-    let server = start_server(&path, &service, dir.path());
+    let (_dir, server, service, shared) = serve_to_follow("follow");
     // The serving loop is the main thread of `planner serve`.
     let pid = server.pid();
     let own = process_cpus(pid);
-    let mine = allowed_cpus(std::process::id(), std::process::id());
-    let shared: Vec<usize> = mine.into_iter().filter(|c| own.contains(c)).collect();
     assert!(!shared.is_empty(), "no processor in common with the server");
     // The last one first: the server starts out on any processor.
     let order: Vec<usize> = shared.iter().rev().copied().chain([shared[0]]).collect();
@@ -1104,15 +1102,8 @@ fn await_allowed(pid: u32, want: &[usize]) -> Vec<usize> {
 #[test]
 fn a_client_beside_its_sleeping_server_rings_once() {
     let _serial = serial();
-    let dir = tempfile::tempdir().expect("tempdir");
-    let path = dir.path().join("g.graph");
-    write_synth(&path, 3, 200, 100.0);
-    let service = unique_service("beside");
-    let server = start_server(&path, &service, dir.path());
+    let (_dir, server, service, shared) = serve_to_follow("beside");
     let pid = server.pid();
-    let own = process_cpus(pid);
-    let mine = allowed_cpus(std::process::id(), std::process::id());
-    let shared: Vec<usize> = mine.into_iter().filter(|c| own.contains(c)).collect();
     if shared.len() < 2 {
         eprintln!("skipped: the server does not follow its client with one processor");
         return;
@@ -1149,15 +1140,8 @@ fn a_client_beside_its_sleeping_server_rings_once() {
 #[test]
 fn a_set_given_to_a_sleeping_server_is_kept() {
     let _serial = serial();
-    let dir = tempfile::tempdir().expect("tempdir");
-    let path = dir.path().join("g.graph");
-    write_synth(&path, 3, 200, 100.0);
-    let service = unique_service("operator");
-    let server = start_server(&path, &service, dir.path());
+    let (_dir, server, service, shared) = serve_to_follow("operator");
     let pid = server.pid();
-    let own = process_cpus(pid);
-    let mine = allowed_cpus(std::process::id(), std::process::id());
-    let shared: Vec<usize> = mine.into_iter().filter(|c| own.contains(c)).collect();
     if shared.len() < 2 {
         eprintln!("skipped: the server does not follow its client with one processor");
         return;
